@@ -8,9 +8,14 @@ RUN apt-get update && apt-get install -y --no-install-recommends build-essential
     && rm -rf /var/lib/apt/lists/*
 WORKDIR /src
 COPY pyproject.toml README.md ./
+# one folder per layer, mapped into the graspq package by pyproject.toml
+COPY graspq ./graspq
 COPY solvers ./solvers
 COPY meshes ./meshes
+COPY api ./api
 COPY service ./service
+COPY batch ./batch
+COPY client ./client
 RUN python -m venv /opt/graspq && /opt/graspq/bin/pip install .
 
 FROM python:3.11-slim

@@ -74,7 +74,7 @@ def running_server(workers: int = 1, env: dict | None = None, log=subprocess.DEV
     url = f"http://127.0.0.1:{port}"
     with tempfile.TemporaryDirectory() as data:
         full_env = {**os.environ, "GRASPQ_LOG_LEVEL": "warning", **(env or {})}
-        proc = subprocess.Popen([sys.executable, "-m", "service.cli", "serve", "--port", str(port),
+        proc = subprocess.Popen([sys.executable, "-m", "graspq.cli", "serve", "--port", str(port),
                                  "--data-dir", data, "--workers", str(workers)],
                                 cwd=ROOT, env=full_env, stdout=log, stderr=log)
         try:

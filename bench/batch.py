@@ -33,7 +33,7 @@ REPO = Path(__file__).resolve().parents[1]
 # bench/http.py would shadow the standard library's http package: drop bench/ from the path
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != REPO / "bench"]
 sys.path.insert(0, str(REPO))
-from service.batch.manifest import DEFAULT_CHUNK
+from graspq.batch.manifest import DEFAULT_CHUNK
 
 MESHES = REPO.parent / "shared" / "meshes"
 YCB = ["ycb_banana.obj", "ycb_bleach_cleanser.obj", "ycb_cracker_box.obj", "ycb_hammer.obj",
@@ -82,7 +82,7 @@ def write_manifest(path: Path, meshes: list[str], per_object: int) -> int:
 
 
 def one(manifest: Path, out: Path, scheduler: str | None, workers: int | None, chunk: int) -> dict:
-    from service.batch.pipeline import run
+    from graspq.batch.pipeline import run
 
     t0 = time.perf_counter()
     s = run(manifest, out, scheduler=scheduler, workers=workers, chunk_size=chunk)

@@ -53,9 +53,9 @@ ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-import solvers  # noqa: E402
-from solvers.quality import epsilon_l1_baseline  # noqa: E402
-from solvers.reference import rebuilt_min_normal_force  # noqa: E402
+from graspq import solvers  # noqa: E402
+from graspq.solvers.quality import epsilon_l1_baseline  # noqa: E402
+from graspq.solvers.reference import rebuilt_min_normal_force  # noqa: E402
 
 SEED = 20240611
 KS = (3, 4, 8)
@@ -552,7 +552,7 @@ def main(argv=None):
                        "over repeats; per-call loops: one sample per call; ratio = baseline "
                        "median / fast median"),
             "epsilon_baseline_timed": "primitive_wrenches(grasp, m) + epsilon_l1_baseline(W)",
-            "socp_baseline": "solvers.reference.rebuilt_min_normal_force(G, mu, w / torque scale)",
+            "socp_baseline": "graspq.solvers.reference.rebuilt_min_normal_force(G, mu, w / torque scale)",
         },
         "epsilon_l1": eps,
         "force_closure_linear": lin,

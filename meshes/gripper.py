@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
-from solvers.kinematics import rigid
+from graspq.solvers.kinematics import rigid
 
 
 @dataclass(frozen=True)

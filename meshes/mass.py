@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from solvers.dynamics import RigidBody
+from graspq.solvers.dynamics import RigidBody
 
 from .loading import LoadedMesh
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
-import solvers
+from graspq import solvers
 
 from .gripper import CollisionChecker, ParallelJawGripper, pose_matrix, quaternion_xyzw
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
-import solvers
+from graspq import solvers
 
 from .gripper import ParallelJawGripper
 from .parallel_jaw import JawGrasps, jaw_contacts

@@ -23,7 +23,7 @@ from typing import Callable
 import numpy as np
 import trimesh
 
-import solvers
+from graspq import solvers
 
 
 DISTRIBUTIONS = ("gaussian", "uniform")

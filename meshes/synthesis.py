@@ -13,7 +13,7 @@ import numpy as np
 import trimesh
 from scipy.spatial import cKDTree
 
-import solvers
+from graspq import solvers
 
 from .gripper import ParallelJawGripper
 from .gripper import CollisionChecker

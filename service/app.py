@@ -97,7 +97,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.include_router(r)
     app.mount("/static/swagger-ui", StaticFiles(directory=str(files("fastapi_offline") / "static")),
               name="swagger-ui")
-    app.mount("/static/viewer", StaticFiles(directory=str(files("service") / "static" / "viewer")),
+    app.mount("/static/viewer", StaticFiles(directory=str(files("graspq.service") / "static" / "viewer")),
               name="viewer")
 
     def rejected(scope: dict, status: int, reason: str) -> None:

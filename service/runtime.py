@@ -11,9 +11,9 @@ from typing import Any, Callable
 from fastapi import Request
 from prometheus_client import CollectorRegistry, Counter, Gauge, Histogram
 
-from meshes.loading import MeshError
+from graspq.meshes.loading import MeshError
 
-from .domain import DomainError
+from graspq.api.domain import DomainError
 from .errors import ProblemError, field_error
 from .settings import Settings
 from .store import MeshStore, UnknownMesh

@@ -34,6 +34,6 @@ def serve(host: str | None = None, port: int | None = None, workers: int | None 
         # each worker process gets an equal share of the CPUs for its thread pool
         os.environ.setdefault("GRASPQ_THREADS", str(max(1, s.threads // s.workers)))
         _metrics_dir()
-    uvicorn.run("service.app:create_app", factory=True, host=s.host, port=s.port, workers=s.workers,
+    uvicorn.run("graspq.service.app:create_app", factory=True, host=s.host, port=s.port, workers=s.workers,
                 access_log=False, log_level=s.log_level, timeout_graceful_shutdown=5)
     return 0

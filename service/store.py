@@ -28,9 +28,9 @@ import time
 from collections import OrderedDict
 from pathlib import Path
 
-from meshes.loading import LoadedMesh, load_mesh
+from graspq.meshes.identity import MESH_ID_PATTERN, mesh_id_for
+from graspq.meshes.loading import LoadedMesh, load_mesh
 
-MESH_ID_PATTERN = r"^[0-9a-f]{64}$"
 _MESH_ID = re.compile(MESH_ID_PATTERN)
 
 
@@ -55,13 +55,6 @@ class StoreError(Exception):
 
 
 _FULL_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EFBIG}
-
-
-def mesh_id_for(data: bytes, fmt: str, units: str, scale: float) -> str:
-    h = hashlib.sha256()
-    h.update(f"graspq-mesh-v1\0{fmt}\0{units}\0{float(scale)!r}\0".encode())
-    h.update(data)
-    return h.hexdigest()
 
 
 def valid_mesh_id(mesh_id: str) -> bool:

@@ -36,7 +36,7 @@ class Server:
         env.pop("GRASPQ_HOST", None)
         self.log = open(data_dir.parent / f"server-{self.port}.log", "wb")
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "service.cli", "serve", "--port", str(self.port),
+            [sys.executable, "-m", "graspq.cli", "serve", "--port", str(self.port),
              "--data-dir", str(data_dir)], cwd=REPO, env=env, stdout=self.log, stderr=subprocess.STDOUT)
         deadline = time.monotonic() + 30
         while time.monotonic() < deadline:

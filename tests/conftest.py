@@ -28,7 +28,7 @@ from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-import solvers
+from graspq import solvers
 
 settings.register_profile(
     "ci",
@@ -197,7 +197,7 @@ def rel_close(a, b, rtol: float, atol: float) -> np.ndarray:
 
 def wrench_scale(grasp: solvers.Grasp, g: int = 0) -> np.ndarray:
     """Per-row factors (1 for forces, 1 / rho for torques) of grasp g's scaled wrenches."""
-    from solvers.screws import torque_scaling
+    from graspq.solvers.screws import torque_scaling
 
     return torque_scaling(grasp.dim, grasp.torque_scale[g])
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from solvers import (
+from graspq.solvers import (
     contact_frames,
     epsilon_l1,
     epsilon_linf,
@@ -20,8 +20,8 @@ from solvers import (
     wrench_basis,
     wrench_space_quality,
 )
-from solvers.cones import cone_support_min
-from solvers.quality import ball_volume
+from graspq.solvers.cones import cone_support_min
+from graspq.solvers.quality import ball_volume
 
 CUBE_FACES = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1.0]])
 

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-import solvers.backends.qpsolvers_backend as qpb
-from solvers import make_grasp, optimal_forces
-from solvers.backends import solve_clarabel, solve_highs, solve_qpsolvers
-from solvers.program import ConvexProgram
+import graspq.solvers.backends.qpsolvers_backend as qpb
+from graspq.solvers import make_grasp, optimal_forces
+from graspq.solvers.backends import solve_clarabel, solve_highs, solve_qpsolvers
+from graspq.solvers.program import ConvexProgram
 
 CUBE = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1.0]])
 
@@ -60,7 +60,7 @@ def test_highs_still_solves_after_another_library_started_highs():
     import scipy.sparse as sp
     from qpsolvers import solve_qp
 
-    from solvers.closure import positive_span_lp
+    from graspq.solvers.closure import positive_span_lp
 
     solve_qp(sp.csc_matrix(np.eye(2)), np.zeros(2), sp.csc_matrix(np.array([[1.0, 1.0]])),
              np.array([1.0]), solver="highs")

@@ -24,10 +24,10 @@ import pytest
 import trimesh
 from _service_server import MESHES, REPO, Server, upload
 
-from service.batch.manifest import parse_line, read_manifest
-from service.batch.output import GRASPS, OBJECTS
-from service.batch.pipeline import run
-from service.cli import main
+from graspq.batch.manifest import parse_line, read_manifest
+from graspq.batch.output import GRASPS, OBJECTS
+from graspq.batch.pipeline import run
+from graspq.cli import main
 
 SYNTH = [("trimesh_unit_cube.STL", "cm"), ("trimesh_7_8ths_cube.stl", "mm"),
          ("trimesh_featuretype.STL", "cm"), ("pybullet_mug.obj", "m"), ("trimesh_torus.STL", "cm"),
@@ -71,7 +71,7 @@ def _write(path: Path, lines: list, extra: str = "") -> Path:
 
 
 def graspq(*args: str, timeout: float = 240) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "service.cli", *args], cwd=REPO, capture_output=True,
+    return subprocess.run([sys.executable, "-m", "graspq.cli", *args], cwd=REPO, capture_output=True,
                           text=True, timeout=timeout)
 
 
@@ -186,7 +186,7 @@ def test_existing_dask_cluster_over_tcp(pool_run, tmp_path):
 
 def test_killed_run_resumes_to_the_same_rows(pool_run, manifest, tmp_path):
     out, _ = pool_run
-    cmd = [sys.executable, "-m", "service.cli", "rank", str(manifest), "--out", str(tmp_path),
+    cmd = [sys.executable, "-m", "graspq.cli", "rank", str(manifest), "--out", str(tmp_path),
            "--chunk-size", "100", "--workers", "1", "--progress", "json"]
     proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
                             start_new_session=True)
@@ -424,7 +424,7 @@ def _alive(pid: int) -> bool:
 def test_pool_workers_exit_when_the_run_is_killed_alone(manifest, tmp_path):
     """SIGKILL to the command only (not its process group, as `kill -9 PID` does): the pool's
     processes (forked from the forkserver, not from the command) must not outlive it."""
-    cmd = [sys.executable, "-m", "service.cli", "rank", str(manifest), "--out", str(tmp_path),
+    cmd = [sys.executable, "-m", "graspq.cli", "rank", str(manifest), "--out", str(tmp_path),
            "--chunk-size", "100", "--workers", "2", "--progress", "json"]
     proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
                             start_new_session=True)

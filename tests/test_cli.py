@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from service.cli import main
+from graspq.cli import main
 
 EXAMPLE = Path(__file__).resolve().parent.parent / "examples" / "cube_grasp.json"
 

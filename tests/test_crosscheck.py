@@ -19,11 +19,11 @@ import numpy as np
 import pytest
 from scipy.spatial import ConvexHull
 
-import solvers
-from solvers import reference
-from solvers.cones import contact_wrench_counts
-from solvers.hull import hull_facets
-from solvers.quality import epsilon_l1_baseline, minkowski_vertices
+from graspq import solvers
+from graspq.solvers import reference
+from graspq.solvers.cones import contact_wrench_counts
+from graspq.solvers.hull import hull_facets
+from graspq.solvers.quality import epsilon_l1_baseline, minkowski_vertices
 
 from conftest import random_batch, random_models, rel_close
 

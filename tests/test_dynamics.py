@@ -13,11 +13,11 @@ import trimesh
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import solvers
-from meshes.loading import load_mesh
-from meshes.mass import rigid_body
-from solvers.constraints import allowed_motions, constraint_jacobian, split_wrench
-from solvers.dynamics import (
+from graspq import solvers
+from graspq.meshes.loading import load_mesh
+from graspq.meshes.mass import rigid_body
+from graspq.solvers.constraints import allowed_motions, constraint_jacobian, split_wrench
+from graspq.solvers.dynamics import (
     MotionState,
     RigidBody,
     acceleration_wrench_rate,
@@ -26,7 +26,7 @@ from solvers.dynamics import (
     newton_euler_wrench,
     shift_wrench,
 )
-from solvers.load_limit import max_load
+from graspq.solvers.load_limit import max_load
 
 G0 = 9.81
 RHO = 0.0866

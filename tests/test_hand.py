@@ -10,9 +10,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import solvers as S
-from solvers import hand as H
-from solvers import kinematics as K
+from graspq import solvers as S
+from graspq.solvers import hand as H
+from graspq.solvers import kinematics as K
 
 # --------------------------------------------------------------------------- hands
 

@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from solvers import kinematics as K
+from graspq.solvers import kinematics as K
 
 finite = st.floats(-3.0, 3.0, allow_nan=False, allow_infinity=False)
 vec3 = hnp.arrays(float, 3, elements=finite)
@@ -94,7 +94,7 @@ def test_adjoint_is_conjugation_and_preserves_power(g, xi):
 
 
 def test_adjoint_transpose_of_inverse_is_the_core_wrench_transform():
-    from solvers.screws import wrench_transform
+    from graspq.solvers.screws import wrench_transform
 
     g = K.rigid(K.exp_so3([0.3, -0.2, 0.9]), [0.1, 0.2, -0.3])
     np.testing.assert_allclose(K.adjoint_transpose(K.rigid_inverse(g)),

@@ -1,4 +1,4 @@
-"""meshes.loading over the real meshes in ../shared/meshes and over small generated files.
+"""graspq.meshes.loading over the real meshes in ../shared/meshes and over small generated files.
 
 The shared folder sits beside the repository root (``Path(repo_root).parent / "shared" /
 "meshes"``); its MANIFEST.txt lists each mesh with its sha256, face count and
@@ -19,8 +19,8 @@ import trimesh
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import solvers
-from meshes import FORMATS, UNITS, LoadedMesh, MeshError, load_mesh, snap_contacts
+from graspq import solvers
+from graspq.meshes import FORMATS, UNITS, LoadedMesh, MeshError, load_mesh, snap_contacts
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 SHARED = REPO_ROOT.parent / "shared" / "meshes"
@@ -309,7 +309,7 @@ def test_a_degenerate_cap_inside_a_closed_surface_is_kept():
     assert rep["removed"] == 0 and rep["kept_in_closed_surface"] == 1
     assert lm.watertight and lm.volume == pytest.approx(0.1 ** 3 / 6, rel=1e-12)
     # surface queries never land on the zero-area face
-    from meshes import closest_points
+    from graspq.meshes import closest_points
 
     s = closest_points(lm, [[0.05, -0.01, -0.01], [0.05, 0.0, 0.0]])
     np.testing.assert_allclose(s.points, [[0.05, 0, 0], [0.05, 0, 0]], atol=1e-15)

@@ -1,4 +1,4 @@
-"""meshes.surface: closest points, ray casts and principal curvatures.
+"""graspq.meshes.surface: closest points, ray casts and principal curvatures.
 
 On generated meshes with known answers (spheres, boxes, cylinders, a torus) and on one
 real YCB scan from ../shared/meshes.
@@ -16,7 +16,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from meshes import (
+from graspq.meshes import (
     available_ray_engines,
     cast_rays,
     closest_points,

@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 import trimesh
 
-import solvers
-from meshes.gripper import CollisionChecker, ParallelJawGripper, grasp_frame, quaternion_xyzw
-from meshes.loading import load_mesh
-from meshes.parallel_jaw import JawGrasps, jaw_contacts, sample_antipodal
-from meshes.robust import Perturbation, robust_quality
-from meshes.synthesis import synthesize_parallel_jaw, synthesize_point_contacts
+from graspq import solvers
+from graspq.meshes.gripper import CollisionChecker, ParallelJawGripper, grasp_frame, quaternion_xyzw
+from graspq.meshes.loading import load_mesh
+from graspq.meshes.parallel_jaw import JawGrasps, jaw_contacts, sample_antipodal
+from graspq.meshes.robust import Perturbation, robust_quality
+from graspq.meshes.synthesis import synthesize_parallel_jaw, synthesize_point_contacts
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "meshes"
 OBJECTS = ["ycb_cracker_box.obj", "ycb_tomato_soup_can.obj", "ycb_mug.obj", "ycb_power_drill.obj"]
@@ -173,7 +173,7 @@ def test_point_contact_synthesis():
 
 
 def test_ranking_contact_sets_and_jaw_poses():
-    from meshes.ranking import rank_grasps
+    from graspq.meshes.ranking import rank_grasps
 
     lm = loaded("ycb_cracker_box.obj")
     d = lm.grasp_defaults()

@@ -14,9 +14,9 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-import solvers
-from solvers.cones import cone_support_min
-from solvers.quality import exact_cone_epsilon
+from graspq import solvers
+from graspq.solvers.cones import cone_support_min
+from graspq.solvers.quality import exact_cone_epsilon
 
 from conftest import (
     GraspSpec,
@@ -491,7 +491,7 @@ def test_single_contact_cannot_pull(backend, cone):
 
 
 HISTORY_SCRIPT = """
-import solvers as S
+from graspq import solvers as S
 A = S.make_grasp([[0.0, 0.0]], [[0.0, 1.0]], friction=0.5)
 B = S.make_grasp([[0.45850135, 0.45850135]], [[0.0, -1.0]], friction=0.3, torque_scale=0.5)
 wB = [0.5599618, -0.5599618, 0.30532178]

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import solvers
+from graspq import solvers
 from _service_server import CUBE, assert_problem, http, server, upload  # noqa: F401
 
 RHO = 0.0866

@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import solvers
+from graspq import solvers
 from _service_server import CUBE, MESHES, assert_problem, http, server  # noqa: F401
-from solvers.dynamics import MotionState, RigidBody, acceleration_wrench_rate, dynamic_external_wrench
-from solvers.load_limit import max_load
+from graspq.solvers.dynamics import MotionState, RigidBody, acceleration_wrench_rate, dynamic_external_wrench
+from graspq.solvers.load_limit import max_load
 
 RHO = 0.0866
 G0 = 9.81

@@ -24,7 +24,7 @@ import httpx
 import pytest
 
 from _service_server import CUBE, MESHES, Server, assert_problem
-from service.store import mesh_id_for
+from graspq.service.store import mesh_id_for
 
 BIG = "ycb_power_drill.obj"  # 1.4 MB, 16k faces: parsing and writing take a while
 

@@ -22,8 +22,8 @@ from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis.errors import Unsatisfiable
 
 from _service_server import MESHES, Server
-from service.app import create_app
-from service.settings import Settings
+from graspq.service.app import create_app
+from graspq.service.settings import Settings
 
 POSITIVE_PER_OPERATION = 60  # requests that match the schema
 NEGATIVE_PER_OPERATION = 30  # requests that break it (each must be a 4xx)

@@ -9,9 +9,9 @@ import trimesh
 from _service_server import assert_problem, http, server  # noqa: F401
 from test_hand import THETA, URS, urs_grasp
 
-import solvers as S
-from solvers import hand as H
-from solvers.stiffness import (
+from graspq import solvers as S
+from graspq.solvers import hand as H
+from graspq.solvers.stiffness import (
     grasp_stiffness,
     rolling_contact_stiffness,
     sphere_curvature,
@@ -446,13 +446,13 @@ def test_forces_with_joint_torque_limits(http):
 def test_max_acceleration_keeps_the_joint_torque_limits(http):
     """motion + max_acceleration + joint_torque_limits: the largest acceleration is the core's
     max_load under the same torque limits, below the one without them."""
-    from solvers.dynamics import (
+    from graspq.solvers.dynamics import (
         MotionState,
         RigidBody,
         acceleration_wrench_rate,
         dynamic_external_wrench,
     )
-    from solvers.load_limit import max_load
+    from graspq.solvers.load_limit import max_load
 
     body, grasp, fingers, g_so = urs_request()
     J = H.hand_jacobian(grasp, fingers, g_so)

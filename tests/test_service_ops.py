@@ -10,7 +10,7 @@ import pytest
 from openapi_spec_validator import validate
 
 from _service_server import CUBE, MESHES, http, server  # noqa: F401
-from service.client import AsyncGraspQClient, GraspQClient, GraspQError
+from graspq.client import AsyncGraspQClient, GraspQClient, GraspQError
 
 
 def test_health_ready_metrics(http):

@@ -12,9 +12,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from PIL import Image
 
-import solvers
-from solvers.hull import hull_vertices
-from solvers.projection import projected_hull
+from graspq import solvers
+from graspq.solvers.hull import hull_vertices
+from graspq.solvers.projection import projected_hull
 
 from _service_server import CUBE, assert_problem, http, server, upload  # noqa: F401
 

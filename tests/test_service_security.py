@@ -17,9 +17,9 @@ import httpx
 import pytest
 
 from _service_server import CUBE, MESHES, REPO, Server, assert_problem
-from service import security
-from service.settings import Settings
-from service.store import MeshStore, UnknownMesh
+from graspq.service import security
+from graspq.service.settings import Settings
+from graspq.service.store import MeshStore, UnknownMesh
 
 KEYS = ["k-one-0123456789", "k-two-abcdefghijklmnop"]
 LAB = "http://lab.example"
@@ -103,7 +103,7 @@ def test_keys_are_never_logged(tmp_path):
     """The service's loggers at DEBUG see requests with good and bad keys; no key appears."""
     from fastapi.testclient import TestClient
 
-    from service.app import create_app
+    from graspq.service.app import create_app
 
     records: list[str] = []
 
@@ -230,7 +230,7 @@ AUDIT = textwrap.dedent("""
     import json, sys
     from pathlib import Path
     import trimesh
-    from meshes.loading import MeshError, load_mesh
+    from graspq.meshes.loading import MeshError, load_mesh
     M = Path(sys.argv[1])
     good = {"stl": (M / "trimesh_unit_cube.STL").read_bytes(), "obj": (M / "ycb_tennis_ball.obj").read_bytes(),
             "ply": (M / "trimesh_bunny.ply").read_bytes(),
@@ -299,6 +299,6 @@ def test_binds_to_loopback_by_default(plain, monkeypatch):
             if state == "0A" and local.endswith(":" + port_hex):
                 listening.append(local.split(":")[0])
     assert listening == ["0100007F"], listening  # 127.0.0.1 only (not 0.0.0.0 or ::)
-    help_text = subprocess.run([sys.executable, "-m", "service.cli", "serve", "--help"], cwd=REPO,
+    help_text = subprocess.run([sys.executable, "-m", "graspq.cli", "serve", "--help"], cwd=REPO,
                                capture_output=True, text=True, timeout=60).stdout
     assert "127.0.0.1" in help_text

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-import solvers
+from graspq import solvers
 
 
 def random_grasps(rng, n, k):

@@ -19,8 +19,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-import solvers
-from solvers import stiffness as S
+from graspq import solvers
+from graspq.solvers import stiffness as S
 
 R_OBJ = 0.02       # object sphere radius [m]
 R_TIP = 0.005      # fingertip sphere radius [m]
@@ -392,7 +392,7 @@ def test_curvature_from_mesh_gives_nearly_the_sphere_stiffness():
     d1 x d2 = inward normal) give K_obj within a few per cent of the exact sphere's."""
     import trimesh
 
-    from meshes.surface import principal_curvatures
+    from graspq.meshes.surface import principal_curvatures
 
     mesh = trimesh.creation.icosphere(subdivisions=4, radius=R_OBJ)
     p, n, f, Kdp, q, Rf = tetrahedral_grasp(1e2, 1e-2)

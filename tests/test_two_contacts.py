@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-import solvers
-from solvers.quality import epsilon_l1_baseline
-from solvers.two_contacts import epsilon_two_soft
+from graspq import solvers
+from graspq.solvers.quality import epsilon_l1_baseline
+from graspq.solvers.two_contacts import epsilon_two_soft
 
 
 def antipodal_batch(rng, n, noise, exact=False):

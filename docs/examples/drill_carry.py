@@ -24,16 +24,16 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO))
 
-import solvers
-from meshes.loading import load_mesh
-from meshes.mass import rigid_body
-from meshes.synthesis import synthesize_parallel_jaw
-from solvers.dynamics import (
+from graspq import solvers
+from graspq.meshes.loading import load_mesh
+from graspq.meshes.mass import rigid_body
+from graspq.meshes.synthesis import synthesize_parallel_jaw
+from graspq.solvers.dynamics import (
     MotionState,
     acceleration_wrench_rate,
     dynamic_external_wrench,
 )
-from solvers.load_limit import max_load
+from graspq.solvers.load_limit import max_load
 
 MESHES = REPO.parent / "shared" / "meshes"
 F_MAX = 70.0  # N per finger

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Depends
 
-from .. import domain
-from .. import schemas as S
+from graspq.api import domain
+from graspq.api import schemas as S
 from ..errors import ProblemError, StrictJSONRoute, field_error
 from ..limits import coincident_pair
 from ..runtime import Runtime, runtime

@@ -7,8 +7,8 @@ import json
 from fastapi import APIRouter, Depends, Request
 from fastapi.responses import StreamingResponse
 
-from .. import domain
-from .. import schemas as S
+from graspq.api import domain
+from graspq.api import schemas as S
 from ..errors import ProblemError, StrictJSONRoute, field_error
 from ..runtime import Runtime, runtime
 

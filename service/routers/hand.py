@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Depends
 
-from .. import domain_hand
-from .. import schemas_hand as SH
+from graspq.api import domain_hand
+from graspq.api import schemas_hand as SH
 from ..errors import StrictJSONRoute
 from ..runtime import Runtime, runtime
 from .analysis import check_contacts

@@ -6,12 +6,12 @@ from typing import Literal
 
 from fastapi import APIRouter, Depends, Path, Query, Request, Response
 
-from .. import domain, domain_viewer
+from graspq.api import domain, domain_viewer
 from ..errors import ProblemError, StrictJSONRoute, field_error
 from ..runtime import Runtime, runtime
-from ..schemas import MeshPage, MeshSummary
-from ..schemas_viewer import MeshGeometry
-from ..store import MESH_ID_PATTERN
+from graspq.api.schemas import MeshPage, MeshSummary
+from graspq.api.schemas_viewer import MeshGeometry
+from graspq.meshes.identity import MESH_ID_PATTERN
 
 router = APIRouter(prefix="/v1/meshes", tags=["meshes"], route_class=StrictJSONRoute)
 

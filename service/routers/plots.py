@@ -5,10 +5,10 @@ from __future__ import annotations
 from fastapi import APIRouter, Depends, Query
 from fastapi.responses import Response
 
-from .. import domain_plots
+from graspq.api import domain_plots
 from ..errors import StrictJSONRoute
 from ..runtime import Runtime, runtime
-from ..schemas_viewer import PlotRequest
+from graspq.api.schemas_viewer import PlotRequest
 from .analysis import check_contacts
 
 router = APIRouter(prefix="/v1/grasps", tags=["grasps"], route_class=StrictJSONRoute)

@@ -7,12 +7,12 @@ from importlib.resources import files
 from fastapi import APIRouter, Depends
 from fastapi.responses import HTMLResponse
 
-from .. import domain_viewer
+from graspq.api import domain_viewer
 from ..errors import StrictJSONRoute
 from ..runtime import Runtime, runtime
-from ..schemas_viewer import GripperBoxesRequest, GripperBoxesResponse
+from graspq.api.schemas_viewer import GripperBoxesRequest, GripperBoxesResponse
 
-STATIC = files("service") / "static" / "viewer"
+STATIC = files("graspq.service") / "static" / "viewer"
 router = APIRouter(route_class=StrictJSONRoute)
 
 

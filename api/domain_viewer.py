@@ -3,12 +3,12 @@ parallel-jaw gripper's boxes (plain data in, plain data out, no HTTP)."""
 
 from __future__ import annotations
 
-from meshes.gripper import ParallelJawGripper
+from graspq.meshes.gripper import ParallelJawGripper
 
 from .analyze import _plain
 from .domain import DomainError
 from .schemas_viewer import GripperBoxesRequest
-from .store import MeshStore
+from graspq.service.store import MeshStore  # TODO(arch): a mesh-source protocol
 
 BOX_NAMES = ("left_finger", "right_finger", "palm")
 

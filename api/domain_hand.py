@@ -7,15 +7,15 @@ import time
 
 import numpy as np
 
-import solvers
-from meshes.surface import (
+from graspq import solvers
+from graspq.meshes.surface import (
     closest_points,
     default_curvature_radius,
     principal_curvatures,
 )
-from solvers import hand as H
-from solvers import kinematics as K
-from solvers.stiffness import (
+from graspq.solvers import hand as H
+from graspq.solvers import kinematics as K
+from graspq.solvers.stiffness import (
     curvature_tensor,
     grasp_stiffness,
     rolling_contact_stiffness,
@@ -26,7 +26,7 @@ from . import schemas as S
 from . import schemas_hand as SH
 from .analyze import _plain
 from .domain import DomainError, _frame, _grasp
-from .store import MeshStore
+from graspq.service.store import MeshStore  # TODO(arch): a mesh-source protocol
 
 JACOBIAN_MAX = 1e6
 

@@ -44,8 +44,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from service import domain  # noqa: E402
-from service import schemas as S  # noqa: E402
+from graspq.api import domain  # noqa: E402
+from graspq.api import schemas as S  # noqa: E402
 
 _spec = importlib.util.spec_from_file_location("_bench_server", ROOT / "bench" / "_server.py")
 _server = importlib.util.module_from_spec(_spec)
@@ -71,8 +71,8 @@ def mesh_bodies(count: int = 64, seed: int = 0) -> list[dict]:
     """``count`` force-closed 4-contact grasps on the mustard bottle (random surface points)."""
     import trimesh
 
-    from meshes import load_mesh
-    from solvers import force_closure_linear, make_grasp
+    from graspq.meshes import load_mesh
+    from graspq.solvers import force_closure_linear, make_grasp
 
     lm = load_mesh(MESH)
     d = lm.grasp_defaults()

@@ -14,7 +14,7 @@ import json
 import sys
 from importlib.metadata import PackageNotFoundError, version
 
-from .analyze import AnalyzeError, analyze
+from graspq.api.analyze import AnalyzeError, analyze
 
 
 def _version() -> str:
@@ -38,7 +38,7 @@ def main(argv: list[str] | None = None) -> int:
     s.add_argument("--port", type=int, default=None, help="port (default 8000)")
     s.add_argument("--workers", type=int, default=None, help="worker processes (default 1)")
     s.add_argument("--data-dir", default=None, help="mesh store directory (default ./graspq-data)")
-    from .batch import commands as batch_commands
+    from graspq.batch import commands as batch_commands
 
     batch_commands.add_parsers(sub)
     args = parser.parse_args(argv)
@@ -49,7 +49,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "serve":
         import os
 
-        from .server import serve
+        from graspq.service.server import serve
 
         host = args.host or os.environ.get("GRASPQ_HOST", "127.0.0.1")
         if host not in ("127.0.0.1", "localhost", "::1") and not os.environ.get("GRASPQ_API_KEYS"):

@@ -52,7 +52,7 @@ def run(manifest: str | os.PathLike, out: str | os.PathLike, *, scheduler: str |
         directory_request: dict | None = None, units: str = "m", max_faces: int | None = None) -> dict:
     """Run the manifest into ``out``; returns the summary (also written to
     ``out/summary.json``), whose ``exit_status`` is the command's."""
-    from meshes.loading import DEFAULT_MAX_FACES
+    from graspq.meshes.loading import DEFAULT_MAX_FACES
 
     from .progress import QuietProgress
 

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-import solvers
+from graspq import solvers
 
 DEFAULTS = {"friction": 0.5, "torsional_friction": 0.0, "contact_model": "hard", "cone_edges": 8}
 

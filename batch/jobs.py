@@ -24,12 +24,12 @@ from functools import lru_cache
 import numpy as np
 from pydantic import ValidationError
 
-from meshes.gripper import quaternion_xyzw
-from meshes.loading import DEFAULT_MAX_FACES, LoadedMesh, MeshError, load_mesh
+from graspq.meshes.gripper import quaternion_xyzw
+from graspq.meshes.loading import DEFAULT_MAX_FACES, LoadedMesh, MeshError, load_mesh
 
-from .. import domain
-from .. import schemas as S
-from ..store import mesh_id_for
+from graspq.api import domain
+from graspq.api import schemas as S
+from graspq.meshes.identity import mesh_id_for
 
 ROBUST_COLUMNS = {"robust_epsilon": "mean_epsilon", "robust_lower": "lower_epsilon",
                   "robust_std_epsilon": "std_epsilon",

@@ -11,28 +11,28 @@ import time
 
 import numpy as np
 
-import solvers
-from meshes.gripper import ParallelJawGripper
-from meshes.loading import LoadedMesh
-from meshes.mass import rigid_body
-from meshes.parallel_jaw import JawGrasps
-from meshes.ranking import rank_grasps
-from meshes.robust import Perturbation
-from meshes.surface import snap_contacts
-from meshes.synthesis import synthesize_parallel_jaw, synthesize_point_contacts
-from solvers.constraints import allowed_motions, constraint_jacobian
-from solvers.dynamics import (
+from graspq import solvers
+from graspq.meshes.gripper import ParallelJawGripper
+from graspq.meshes.loading import LoadedMesh
+from graspq.meshes.mass import rigid_body
+from graspq.meshes.parallel_jaw import JawGrasps
+from graspq.meshes.ranking import rank_grasps
+from graspq.meshes.robust import Perturbation
+from graspq.meshes.surface import snap_contacts
+from graspq.meshes.synthesis import synthesize_parallel_jaw, synthesize_point_contacts
+from graspq.solvers.constraints import allowed_motions, constraint_jacobian
+from graspq.solvers.dynamics import (
     MotionState,
     RigidBody,
     acceleration_wrench_rate,
     dynamic_external_wrench,
 )
-from solvers.load_limit import max_load
+from graspq.solvers.load_limit import max_load
 
 from . import schemas as S
 from .analyze import AnalyzeError, _plain, build_grasp
 from .measures import timer, quality_measures
-from .store import MeshStore
+from graspq.service.store import MeshStore  # TODO(arch): a mesh-source protocol
 
 
 class DomainError(ValueError):

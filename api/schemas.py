@@ -13,7 +13,7 @@ from typing import Annotated, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from .store import MESH_ID_PATTERN
+from graspq.meshes.identity import MESH_ID_PATTERN
 
 UNIT_TOL = 1e-6
 

@@ -1,6 +1,6 @@
 """A typed Python client for the GraspQ REST API v1 (sync and async, on httpx).
 
-    from service.client import GraspQClient
+    from graspq.client import GraspQClient
     with GraspQClient("http://127.0.0.1:8000") as c:
         mesh = c.upload_mesh("../shared/meshes/ycb_banana.obj")
         q = c.quality(contacts, mesh_id=mesh["mesh_id"], metrics=["epsilon_l1"])

@@ -12,7 +12,7 @@ from contextlib import contextmanager
 
 import numpy as np
 
-import solvers
+from graspq import solvers
 
 HULL_FIELDS = frozenset({"epsilon_l1", "signed_epsilon_l1", "volume_l1", "delta_l1", "epsilon_force",
                          "epsilon_torque", "worst_wrench"})

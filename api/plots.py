@@ -14,7 +14,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-from solvers.projection import ProjectedHull
+from graspq.solvers.projection import ProjectedHull
 
 DPI = 100
 HULL_COLOR = "#4a7fb5"

@@ -23,7 +23,7 @@ def _ready(_=None) -> int:
     graspq fails here, clearly, and start-up is not counted as work)."""
     import importlib
 
-    importlib.import_module("service.batch.jobs")
+    importlib.import_module("graspq.batch.jobs")
     # trimesh's sampling warnings ("only got 194/200 samples!") would garble the progress bar
     logging.getLogger("trimesh").setLevel(logging.ERROR)
     return os.getpid()
@@ -79,7 +79,7 @@ class LocalPool:
         self.name = f"local pool ({self.workers} processes)"
         if sys.platform.startswith("linux"):
             ctx = mp.get_context("forkserver")
-            ctx.set_forkserver_preload(["service.batch.jobs"])
+            ctx.set_forkserver_preload(["graspq.batch.jobs"])
         else:  # pragma: no cover
             ctx = mp.get_context("spawn")
         # one BLAS/OpenMP thread per worker, as Dask's nanny sets for its workers: the

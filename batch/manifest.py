@@ -30,11 +30,11 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from meshes.loading import FORMATS
-from meshes.ranking import ROBUST
+from graspq.meshes.loading import FORMATS
+from graspq.meshes.ranking import ROBUST
 
-from .. import schemas as S
-from ..errors import loc_to_field
+from graspq.api import schemas as S
+from graspq.service.errors import loc_to_field  # TODO(arch)
 
 #: A syntactically valid mesh id used only to validate a line (the real one is the hash
 #: of the mesh file, computed where the mesh is loaded).

@@ -8,13 +8,13 @@ from __future__ import annotations
 
 import numpy as np
 
-import solvers
-from solvers.projection import projected_hull
+from graspq import solvers
+from graspq.solvers.projection import projected_hull
 
 from . import plots
 from .domain import DomainError, _grasp
 from .schemas_viewer import PlotRequest
-from .store import MeshStore
+from graspq.service.store import MeshStore  # TODO(arch): a mesh-source protocol
 
 
 def wrench_space_plot(req: PlotRequest, store: MeshStore, width: int, height: int) -> bytes:

@@ -1,0 +1,38 @@
+"""Defaults and limits shared by every layer: one place for each number.
+
+The math (solvers/, meshes/) takes these as keyword defaults, the schemas use them as
+field defaults and bounds, and the service's settings (``GRASPQ_*``) start from them.
+Change a number here and every layer, the OpenAPI document and the docs follow.
+
+>>> DEFAULTS.cone_edges, LIMITS.cone_edges
+(8, (3, 64))
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Defaults:
+    """What an omitted field means."""
+
+    friction: float = 0.5            # Coulomb μ
+    torsional_friction: float = 0.0  # soft-finger γ (m)
+    contact_model: str = "hard"
+    cone_edges: int = 8              # m of the inscribed pyramid
+    solver_time_limit_s: float = 10.0  # each LP/SOCP call; beyond it a result has status time_limit
+    unit_tolerance: float = 1e-6     # |‖n‖ - 1| accepted for a unit vector
+    rotation_tolerance: float = 1e-6  # ‖RᵀR - I‖ accepted for a rotation
+
+
+@dataclass(frozen=True)
+class Limits:
+    """The ranges a request may ask for (inclusive)."""
+
+    cone_edges: tuple[int, int] = (3, 64)
+    friction: tuple[float, float] = (0.0, 100.0)
+
+
+DEFAULTS = Defaults()
+LIMITS = Limits()
