@@ -1,0 +1,53 @@
+"""Rotations in SO(3): the one place that converts and checks them, on scipy's ``Rotation``.
+
+Quaternions are (x, y, z, w), scalar last as in scipy and ROS, returned with w >= 0.
+Batch first: every function takes one rotation or an (N, ...) stack.
+
+>>> R = matrix_from_quaternion([0, 0, np.sin(np.pi / 4), np.cos(np.pi / 4)])  # 90 deg about z
+>>> np.round(R @ [1.0, 0.0, 0.0], 12) + 0.0
+array([0., 1., 0.])
+>>> np.allclose(quaternion_from_matrix(R), [0, 0, np.sqrt(0.5), np.sqrt(0.5)])
+True
+>>> bool(is_rotation(np.eye(3))), bool(is_rotation(np.diag([1.0, 1.0, -1.0])))
+(True, False)
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from graspq.limits import DEFAULTS
+
+
+def is_rotation(R, tol: float = DEFAULTS.rotation_tolerance) -> np.ndarray:
+    """True where ``R`` (..., 3, 3) is a proper rotation: max |RᵀR - I| <= tol and det R > 0.
+
+    A reflection (det -1) or a degenerate matrix (det 0) is not a rotation.
+    """
+    R = np.asarray(R, float)
+    if R.shape[-2:] != (3, 3):
+        return np.zeros(R.shape[:-2], bool)
+    finite = np.isfinite(R).all(axis=(-2, -1))
+    Rs = np.where(finite[..., None, None], R, 0.0)
+    err = np.abs(np.swapaxes(Rs, -1, -2) @ Rs - np.eye(3)).max(axis=(-2, -1))
+    return finite & (err <= tol) & (np.linalg.det(Rs) > 0)
+
+
+def quaternion_from_matrix(R) -> np.ndarray:
+    """Unit quaternions (x, y, z, w), w >= 0, of rotation matrices (..., 3, 3) -> (..., 4)."""
+    R = np.asarray(R, float)
+    q = Rotation.from_matrix(R.reshape(-1, 3, 3)).as_quat()
+    q *= np.where(q[:, 3:] < 0, -1.0, 1.0)
+    return q.reshape(R.shape[:-2] + (4,))
+
+
+def matrix_from_quaternion(q) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) of quaternions (x, y, z, w) (..., 4), normalised first."""
+    q = np.asarray(q, float)
+    return Rotation.from_quat(q.reshape(-1, 4)).as_matrix().reshape(q.shape[:-1] + (3, 3))
+
+
+def quaternion_norm(q) -> np.ndarray:
+    """‖q‖ of quaternions (..., 4): how far an input is from unit length before normalising."""
+    return np.linalg.norm(np.asarray(q, float), axis=-1)
