@@ -16,10 +16,11 @@ from graspq.meshes.gripper import ParallelJawGripper
 from graspq.meshes.loading import LoadedMesh
 from graspq.meshes.mass import rigid_body
 from graspq.meshes.parallel_jaw import JawGrasps
+from graspq.meshes.metrics import needs_robust
 from graspq.meshes.ranking import rank_grasps
 from graspq.meshes.robust import Perturbation
 from graspq.meshes.surface import snap_contacts
-from graspq.meshes.synthesis import synthesize_parallel_jaw, synthesize_point_contacts
+from graspq.meshes.synthesis import computed_quality, synthesize_parallel_jaw, synthesize_point_contacts
 from graspq.solvers.constraints import allowed_motions, constraint_jacobian
 from graspq.solvers.dynamics import (
     MotionState,
@@ -280,15 +281,16 @@ def _contacts(P, N, model, mu, gamma) -> list[dict]:
              "torsional_friction": gamma} for p, n in zip(P, N)]
 
 
-def _fill_quality(grasps: list[dict], dflt: dict, m: int, wanted: set[str]) -> None:
-    """Set each synthesised grasp's ``quality`` to the /v1/quality measures of its contacts
-    (one batched call per measure; every grasp of a synthesis has the same contact models)."""
+def _fill_quality(grasps: list[dict], dflt: dict, m: int, wanted: set[str], known: dict) -> None:
+    """Set each synthesised grasp's ``quality`` to the /v1/quality measures of its contacts:
+    those synthesis computed (``known``, per grasp in order) as they are, the others in
+    one batched call per measure (every grasp of a synthesis has the same contact models)."""
     cs = [g["contacts"] for g in grasps]
     field = lambda name: np.array([[c[name] for c in contacts] for contacts in cs], float)  # noqa: E731
     batch = solvers.make_grasp(field("position"), field("normal"), friction=field("friction"),
                                torsional_friction=field("torsional_friction"), model=cs[0][0]["model"],
                                center=dflt["center"], torque_scale=dflt["torque_scale"])
-    for g, q in zip(grasps, quality_measures(batch, m, wanted)):
+    for g, q in zip(grasps, quality_measures(batch, m, wanted, known=known)):
         g["quality"] = q
 
 
@@ -326,17 +328,13 @@ def synthesize(req: S.SynthesizeRequest, store: MeshStore) -> dict:
             r = synthesize_point_contacts(lm.mesh, dflt["center"], dflt["torque_scale"], k=g.count,
                                           count=req.count, model=g.model, friction=req.friction,
                                           torsional_friction=g.torsional_friction if g.model == "soft" else 0.0,
-                                          robust=rob, cone_edges=req.cone_edges, seed=req.seed)
-            order = np.arange(len(r.positions))
-            if req.metric != "epsilon_l1" and r.robust is not None:
-                key = {"robust_epsilon": r.robust.mean_epsilon, "robust_lower": r.robust.lower_epsilon,
-                       "force_closure_probability": r.robust.force_closure_probability}[req.metric]
-                order = np.argsort(-np.asarray(key), kind="stable")
-            for rank, i in enumerate(order):
-                grasps.append({"rank": rank,
+                                          robust=rob, cone_edges=req.cone_edges, seed=req.seed,
+                                          metric=req.metric)
+            for i in range(len(r.positions)):
+                grasps.append({"rank": i,
                                "contacts": _contacts(r.positions[i], r.normals[i], r.model, r.friction,
                                                      r.torsional_friction),
-                               "robust": _robust_stats(r.robust, int(i))})
+                               "robust": _robust_stats(r.robust, i)})
     except ValueError as exc:
         msg = str(exc)
         if "robust" in msg or "gripper" in msg or "point-contact" in msg or "surface" in msg:
@@ -348,7 +346,7 @@ def synthesize(req: S.SynthesizeRequest, store: MeshStore) -> dict:
         raise
     if grasps:
         with timer(t, "quality"):
-            _fill_quality(grasps, dflt, req.cone_edges, set(req.quality_metrics))
+            _fill_quality(grasps, dflt, req.cone_edges, set(req.quality_metrics), computed_quality(r))
     t["total"] = (time.perf_counter() - t0) * 1e3
     return _plain({"grasps": grasps, "metric": req.metric, "center": dflt["center"],
                    "torque_scale": dflt["torque_scale"], "candidates_considered": considered,
@@ -400,7 +398,7 @@ def rank(req: S.RankRequest, store: MeshStore) -> dict:
         Rs = np.array([_rotation(g, i) for i, g in enumerate(req.grasps)])
         candidates = JawGrasps(np.array([g.position for g in req.grasps], float), Rs[:, :, 0].copy(),
                                np.array([g.opening for g in req.grasps], float), Rs[:, :, 2].copy())
-    if req.metric.startswith(("robust", "force_closure_prob")) and req.robust is None:
+    if needs_robust(req.metric) and req.robust is None:
         raise DomainError("robust", "required", f"metric {req.metric} needs robust")
     kw = {} if req.robust is None else {"robust": _perturbation(req.robust)}
     try:

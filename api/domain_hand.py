@@ -22,7 +22,6 @@ from graspq.solvers.stiffness import (
     sphere_curvature,
 )
 
-from . import schemas as S
 from . import schemas_hand as SH
 from .analyze import _plain
 from .domain import DomainError, _frame, _grasp
@@ -44,7 +43,7 @@ def _rigid_motion(M, field: str) -> np.ndarray:
     return g
 
 
-def build_fingers(hand: S.HandSpec, where: str = "hand") -> list[H.Finger]:
+def build_fingers(hand: SH.HandSpec, where: str = "hand") -> list[H.Finger]:
     """:class:`solvers.hand.Finger` objects from the request's fingers."""
     fingers = []
     for i, f in enumerate(hand.fingers):

@@ -4,110 +4,33 @@ Conventions (docs/conventions.md): SI units (m, N, N m); contact normals point I
 the object; a wrench is [force; torque] ([fx, fy, fz, tx, ty, tz] in 3-D, [fx, fy, tz]
 in the plane); quality measures use torques about ``center`` divided by
 ``torque_scale`` (rho, metres), contact forces are in SI.
+
+The contact and the common grasp fields are in :mod:`api.schemas_grasp`, the hand in
+:mod:`api.schemas_hand`; metric names and their descriptions come from the metric
+registry (:mod:`meshes.metrics`), defaults and bounds from :mod:`graspq.limits`.
 """
 
 from __future__ import annotations
 
-import math
 from typing import Annotated, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, Field, field_validator, model_validator
 
-from graspq.meshes.identity import MESH_ID_PATTERN
+from graspq.limits import DEFAULTS, LIMITS
+from graspq.meshes.metrics import METRICS, names, needs_robust
 
-UNIT_TOL = 1e-6
+from .schemas_grasp import Contact, GraspRequest, MeshId, Strict, Vec
+from .schemas_hand import HandSpec
 
-Vec = list[float]
-MAX_COORD = 1e7  # metres: positions farther from the origin are refused (a sanity bound)
-Coord = Annotated[float, Field(ge=-MAX_COORD, le=MAX_COORD)]
-Point = list[Coord]
-ContactModelName = Literal["frictionless", "hard", "soft"]
-QUALITY_METRICS = ("force_closure", "force_closure_linearized", "form_closure", "epsilon_l1",
-                   "epsilon_linf", "signed_epsilon_l1", "volume_l1", "delta_l1",
-                   "epsilon_force", "epsilon_torque", "worst_wrench", "sigma_min", "isotropy",
-                   "ellipsoid_volume", "exact_cone_epsilon")
+QUALITY_METRICS = names("quality")
 QualityMetric = Literal[QUALITY_METRICS]  # type: ignore[valid-type]
 SYNTHESIS_QUALITY_METRICS = ("epsilon_l1", "force_closure")
-MeshId = Annotated[str, Field(pattern=MESH_ID_PATTERN, description=(
-    "Id of an uploaded mesh: 64 lowercase hex digits (SHA-256 of the bytes and load options)."),
-    examples=["3f" * 32])]
+SynthMetric = Literal[names("synthesis")]  # type: ignore[valid-type]
+RankMetric = Literal[names("rank")]  # type: ignore[valid-type]
 
 
-class Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
-
-
-class Contact(Strict):
-    """One contact. Position in the object frame [m]; unit normal pointing INTO the object."""
-
-    position: Point = Field(min_length=2, max_length=3, description=(
-        "Contact point in the object frame, metres: [x, y, z] (or [x, y] when dimension = 2); "
-        f"each coordinate within +-{MAX_COORD:g} m."),
-        examples=[[0.05, 0.0, 0.0]])
-    normal: Vec = Field(min_length=2, max_length=3, description=(
-        "Unit contact normal pointing INTO the object (minus the outward surface normal); "
-        f"its length must be 1 within {UNIT_TOL:g}. Dimensionless."),
-        examples=[[-1.0, 0.0, 0.0]])
-    friction: float | None = Field(None, ge=0, le=100, description=(
-        "Coulomb friction coefficient mu (dimensionless); default: the request's `friction`."),
-        examples=[0.5])
-    torsional_friction: float | None = Field(None, ge=0, le=10, description=(
-        "Torsional friction gamma of a soft finger, metres: |tau_n| <= gamma f_n. "
-        "Required (> 0) for model `soft`."), examples=[0.002])
-    model: ContactModelName | None = Field(None, description=(
-        "Contact model: frictionless (f_n), hard (point contact with friction: f_t1, f_t2, f_n) "
-        "or soft (soft finger: adds tau_n). Default: the request's `contact_model`."),
-        examples=["hard"])
-    tangent: Vec | None = Field(None, min_length=2, max_length=3, description=(
-        "Optional direction for the contact frame's first tangent t1 (projected onto the "
-        "tangent plane and normalised; in the plane only its sign matters)."),
-        examples=[[0.0, 1.0, 0.0]])
-
-    @field_validator("normal")
-    @classmethod
-    def _unit(cls, v: Vec) -> Vec:
-        norm = math.sqrt(sum(x * x for x in v))
-        if norm == 0.0:
-            raise ValueError("normal is the zero vector; it must be a unit vector pointing into the object")
-        if abs(norm - 1.0) > UNIT_TOL:
-            raise ValueError(f"normal has length {norm:.6g}; it must be a unit vector (length 1)")
-        return v
-
-
-class GraspRequest(Strict):
-    """The fields every analysis endpoint shares."""
-
-    contacts: list[Contact] = Field(min_length=1, description=(
-        "The contacts (at most the server's `max_contacts`, 64 by default)."),
-        examples=[[{"position": [0.05, 0, 0], "normal": [-1, 0, 0]},
-                   {"position": [-0.05, 0, 0], "normal": [1, 0, 0]},
-                   {"position": [0, 0.05, 0.01], "normal": [0, -1, 0]},
-                   {"position": [0, -0.05, -0.01], "normal": [0, 1, 0]}]])
-    friction: float = Field(0.5, ge=0, le=100, description="Default friction coefficient mu (dimensionless).",
-                            examples=[0.5])
-    torsional_friction: float = Field(0.0, ge=0, le=10, description=(
-        "Default torsional friction gamma of soft fingers, metres."), examples=[0.0])
-    contact_model: ContactModelName = Field("hard", description="Default contact model.",
-                                            examples=["hard"])
-    cone_edges: int = Field(8, ge=3, le=256, description=(
-        "Edges m of the inscribed friction pyramid used by the linearised measures."), examples=[8])
-    center: Point | None = Field(None, min_length=2, max_length=3, description=(
-        "Reference point c for torques, metres, object frame (each coordinate within "
-        f"+-{MAX_COORD:g} m). Default: the mesh's centre of mass with `mesh_id`, else the origin."),
-        examples=[[0.0, 0.0, 0.0]])
-    torque_scale: float | None = Field(None, ge=1e-6, le=1e6, description=(
-        "Torque scale rho, metres (1e-6 to 1e6): torques about c are divided by rho. Default: the mesh's "
-        "characteristic length (largest centre-of-mass-to-vertex distance) with `mesh_id`, "
-        "else 1."), examples=[0.0866])
-    mesh_id: MeshId | None = Field(None, description=(
-        "Optional uploaded mesh: supplies the default center (centre of mass) and torque_scale, "
-        "and the surface for `snap`."))
-    snap: bool = Field(False, description=(
-        "With mesh_id: move each contact to the closest surface point and replace its normal "
-        "by the inward surface normal there."))
-    dimension: Literal[2, 3] | None = Field(None, description=(
-        "3 for spatial grasps, 2 for planar ones (wrenches [fx, fy, tz]). Default: the length "
-        "of the first contact's position."), examples=[3])
+def _about(metric: str) -> str:
+    return METRICS[metric].description
 
 
 class GraspMapRequest(GraspRequest):
@@ -155,21 +78,21 @@ class Interval(BaseModel):
 
 class QualityMeasures(BaseModel):
     """The measures of POST /v1/quality; only those asked for are present."""
-    force_closure: Closure | None = Field(None, description="Exact-cone force closure (SOCP).")
-    force_closure_linearized: Closure | None = Field(None, description="Linearised force closure (LP).")
-    form_closure: Closure | None = Field(None, description="Form closure (frictionless).")
-    epsilon_l1: float | None = Field(None, description="Ferrari-Canny epsilon (L1 GWS), scaled units per unit total normal force.")
-    epsilon_linf: float | None = Field(None, description="epsilon of the L-infinity GWS, per unit largest normal force.")
-    signed_epsilon_l1: float | None = Field(None, description="epsilon_l1 if closed, else minus the distance from the origin to the GWS.")
-    volume_l1: float | None = Field(None, description="Volume of the L1 grasp wrench space (scaled units^D).")
-    delta_l1: float | None = Field(None, description="Radius of the D-ball with the GWS volume.")
-    epsilon_force: float | None = Field(None, description="epsilon of the GWS projected onto force space.")
-    epsilon_torque: float | None = Field(None, description="epsilon of the GWS projected onto (scaled) torque space.")
-    worst_wrench: list[float] | None = Field(None, description="Unit outward normal of the nearest GWS facet.")
-    sigma_min: float | None = Field(None, description="Smallest singular value of G.")
-    isotropy: float | None = Field(None, description="sigma_min / sigma_max of G.")
-    ellipsoid_volume: float | None = Field(None, description="sqrt(det(G G^T)).")
-    exact_cone_epsilon: Interval | None = Field(None, description="Bracket of the exact-cone epsilon_l1.")
+    force_closure: Closure | None = Field(None, description=_about("force_closure"))
+    force_closure_linearized: Closure | None = Field(None, description=_about("force_closure_linearized"))
+    form_closure: Closure | None = Field(None, description=_about("form_closure"))
+    epsilon_l1: float | None = Field(None, description=_about("epsilon_l1"))
+    epsilon_linf: float | None = Field(None, description=_about("epsilon_linf"))
+    signed_epsilon_l1: float | None = Field(None, description=_about("signed_epsilon_l1"))
+    volume_l1: float | None = Field(None, description=_about("volume_l1"))
+    delta_l1: float | None = Field(None, description=_about("delta_l1"))
+    epsilon_force: float | None = Field(None, description=_about("epsilon_force"))
+    epsilon_torque: float | None = Field(None, description=_about("epsilon_torque"))
+    worst_wrench: list[float] | None = Field(None, description=_about("worst_wrench"))
+    sigma_min: float | None = Field(None, description=_about("sigma_min"))
+    isotropy: float | None = Field(None, description=_about("isotropy"))
+    ellipsoid_volume: float | None = Field(None, description=_about("ellipsoid_volume"))
+    exact_cone_epsilon: Interval | None = Field(None, description=_about("exact_cone_epsilon"))
 
 
 class QualityResponse(QualityMeasures):
@@ -247,129 +170,6 @@ class MaxAccelerationSpec(Strict):
             raise ValueError("direction must have 3 or 6 numbers")
         if not any(v):
             raise ValueError("direction must not be the zero vector")
-        return v
-
-
-HAND_LENGTH_MAX = 1e3  # m: bound on joint points and rigid-motion translations
-HAND_VALUE_MAX = 1e6  # bound on joint values (rad, m) and Jacobian entries
-HAND_JOINTS_MAX = 256  # bound on the total number of joints of a hand (columns of J_h)
-
-
-def _bounded(values, bound: float, what: str):
-    flat = [x for row in values for x in (row if isinstance(row, list) else [row])]
-    if any(abs(x) > bound for x in flat):
-        raise ValueError(f"{what} must be at most {bound:g} in absolute value")
-    return values
-
-
-class JointSpec(Strict):
-    """One finger joint at the finger's reference configuration (all joint angles 0), palm frame."""
-
-    type: Literal["revolute", "prismatic"] = Field("revolute", description=(
-        "revolute (angle in rad about `axis` through `point`) or prismatic (slide in m along `axis`)."),
-        examples=["revolute"])
-    axis: Vec = Field(min_length=3, max_length=3, description=(
-        f"Unit joint axis in the palm frame (length 1 within {UNIT_TOL:g}). Dimensionless."),
-        examples=[[0.0, 0.0, 1.0]])
-    point: Vec | None = Field(None, min_length=3, max_length=3, description=(
-        "A point on a revolute joint's axis, palm frame, metres (required for revolute)."),
-        examples=[[0.06, 0.0, 0.0]])
-
-    @field_validator("axis")
-    @classmethod
-    def _unit_axis(cls, v: Vec) -> Vec:
-        norm = math.sqrt(sum(x * x for x in v))
-        if abs(norm - 1.0) > UNIT_TOL:
-            raise ValueError(f"axis has length {norm:.6g}; it must be a unit vector (length 1)")
-        return v
-
-    @field_validator("point")
-    @classmethod
-    def _point_range(cls, v):
-        return v if v is None else _bounded(v, HAND_LENGTH_MAX, "point coordinates (m)")
-
-    @model_validator(mode="after")
-    def _point(self):
-        if self.type == "revolute" and self.point is None:
-            raise ValueError("point: required for a revolute joint")
-        return self
-
-
-class FingerSpec(Strict):
-    """A finger: a serial chain (joint twists and angles, product of exponentials) or its
-    spatial Jacobian at the current configuration, in the palm frame."""
-
-    joints: list[JointSpec] | None = Field(None, min_length=1, max_length=32, description=(
-        "Joints from the palm outwards, at joint angles 0. Give exactly one of joints or jacobian."),
-        examples=[[{"type": "revolute", "axis": [0, 0, 1], "point": [0.06, 0, 0]}]])
-    joint_angles: list[float] | None = Field(None, description=(
-        "Current joint values, rad (revolute) or m (prismatic), one per joint; default all 0."),
-        examples=[[0.1]])
-    tip: list[Vec] | None = Field(None, min_length=4, max_length=4, description=(
-        "Optional fingertip frame g_st(0) at joint angles 0 (4x4, palm frame, m): the answer then "
-        "reports the fingertip's current position by the product of exponentials."),
-        examples=[[[1, 0, 0, 0.03], [0, 1, 0, 0], [0, 0, 1, 0.05], [0, 0, 0, 1]]])
-    jacobian: list[Vec] | None = Field(None, min_length=6, max_length=6, description=(
-        "Instead of joints: the spatial Jacobian J^s (6 rows [v; w] by n joint columns) in the palm "
-        "frame at the current configuration; units m/s and rad/s per unit joint rate."),
-        examples=[[[0.0], [0.0], [1.0], [0.0], [0.0], [0.0]]])
-
-    @field_validator("joint_angles", "jacobian")
-    @classmethod
-    def _value_range(cls, v):
-        return v if v is None else _bounded(v, HAND_VALUE_MAX, "values")
-
-    @field_validator("tip")
-    @classmethod
-    def _tip_range(cls, v):
-        return v if v is None else _bounded(v, HAND_LENGTH_MAX, "entries (m)")
-
-    @model_validator(mode="after")
-    def _one_form(self):
-        if (self.joints is None) == (self.jacobian is None):
-            raise ValueError("joints: give exactly one of joints or jacobian")
-        if self.joints is not None:
-            if self.joint_angles is not None and len(self.joint_angles) != len(self.joints):
-                raise ValueError(f"joint_angles: must have one value per joint ({len(self.joints)}), "
-                                 f"got {len(self.joint_angles)}")
-            if self.tip is not None and any(len(r) != 4 for r in self.tip):
-                raise ValueError("tip: must be a 4x4 matrix")
-        else:
-            if self.joint_angles is not None or self.tip is not None:
-                raise ValueError("joint_angles: only with joints (a Jacobian is already at its configuration)")
-            n = len(self.jacobian[0])
-            if n < 1 or n > 32 or any(len(r) != n for r in self.jacobian):
-                raise ValueError("jacobian: must be 6 rows of the same length (1 to 32 joint columns)")
-        return self
-
-
-class HandSpec(Strict):
-    """The hand: its fingers in the palm frame and where the object sits."""
-
-    fingers: list[FingerSpec] = Field(min_length=1, max_length=64, description=(
-        "The fingers (at most 256 joints in all). Contact i is on finger i unless `contact_fingers` "
-        "says otherwise."),
-        examples=[[{"joints": [{"type": "prismatic", "axis": [0, 0, 1]}], "joint_angles": [0.0]}]])
-    object_pose: list[Vec] | None = Field(None, min_length=4, max_length=4, description=(
-        "g_so: the object frame (in which the contacts are given) in the palm frame, a 4x4 rigid "
-        "motion in metres. Default: identity (the contacts are in the palm frame)."),
-        examples=[[[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0.05], [0, 0, 0, 1]]])
-    contact_fingers: list[int] | None = Field(None, description=(
-        "The finger index (0-based) of each contact; default contact i on finger i (then there must "
-        "be as many fingers as contacts)."), examples=[[0, 1, 2]])
-
-    @field_validator("object_pose")
-    @classmethod
-    def _pose_range(cls, v):
-        return v if v is None else _bounded(v, HAND_LENGTH_MAX, "entries (m)")
-
-    @field_validator("fingers")
-    @classmethod
-    def _joint_count(cls, v):
-        # the answer holds n_q x n_q matrices (internal motions, stiffness): keep them small
-        n = sum(len(f.joints) if f.joints is not None else len(f.jacobian[0]) for f in v)
-        if n > HAND_JOINTS_MAX:
-            raise ValueError(f"the hand has {n} joints in all; at most {HAND_JOINTS_MAX} are allowed")
         return v
 
 
@@ -617,12 +417,11 @@ class ParallelJawSpec(Strict):
 class PointContactsSpec(Strict):
     type: Literal["point_contacts"]
     count: int = Field(3, ge=3, le=6, description="Contacts per grasp k (3 to 6).")
-    model: Literal["hard", "soft"] = "hard"
-    torsional_friction: float = Field(0.0, ge=0, le=1, description="gamma for soft contacts, m.")
+    model: Literal["hard", "soft"] = DEFAULTS.contact_model
+    torsional_friction: float = Field(DEFAULTS.torsional_friction, ge=0, le=1, description="gamma for soft contacts, m.")
 
 
 Gripper = Annotated[Union[ParallelJawSpec, PointContactsSpec], Field(discriminator="type")]
-SynthMetric = Literal["epsilon_l1", "robust_epsilon", "robust_lower", "force_closure_probability"]
 
 
 class SynthesizeRequest(Strict):
@@ -630,11 +429,11 @@ class SynthesizeRequest(Strict):
     gripper: Gripper = Field(description="{type: parallel_jaw, ...geometry} or {type: point_contacts, count, model}.",
                              examples=[{"type": "parallel_jaw"}])
     count: int = Field(10, ge=1, description="Grasps to return.")
-    friction: float = Field(0.5, ge=0, le=100, description="Friction coefficient mu.")
+    friction: float = Field(DEFAULTS.friction, **LIMITS.bounds("friction"), description="Friction coefficient mu.")
     metric: SynthMetric = Field("epsilon_l1", description="Ranking metric (robust ones need `robust`).")
     robust: RobustSpec | None = Field(None, description="Monte Carlo perturbation for robust statistics.")
-    cone_edges: int = Field(8, ge=3, le=64)
-    seed: int = Field(0, ge=0, le=2**32 - 1, description="Random seed: the same request gives the same answer.")
+    cone_edges: int = Field(DEFAULTS.cone_edges, **LIMITS.bounds("cone_edges"))
+    seed: int = Field(0, **LIMITS.bounds("seed"), description="Random seed: the same request gives the same answer.")
     quality_metrics: list[QualityMetric] = Field(
         list(SYNTHESIS_QUALITY_METRICS), max_length=len(QUALITY_METRICS), description=(
             "The /v1/quality measures to report for every returned grasp (names as in "
@@ -642,7 +441,7 @@ class SynthesizeRequest(Strict):
 
     @model_validator(mode="after")
     def _robust(self):
-        if self.metric != "epsilon_l1" and self.robust is None:
+        if needs_robust(self.metric) and self.robust is None:
             raise ValueError(f"robust: required with metric {self.metric}")
         return self
 
@@ -698,22 +497,18 @@ class RankPose(Strict):
         return self
 
 
-RankMetric = Literal["epsilon_l1", "signed_epsilon_l1", "delta_l1", "force_closure_margin",
-                     "robust_epsilon", "robust_lower", "force_closure_probability"]
-
-
 class RankRequest(Strict):
     mesh_id: MeshId
     grasps: list[Union[RankContacts, RankPose]] = Field(min_length=1, description=(
         "Up to 10,000 grasps: all contact sets {contacts: [...]} with the same count, or all "
         "parallel-jaw poses {position, quaternion_xyzw | matrix, opening}."))
     metric: RankMetric = "epsilon_l1"
-    friction: float = Field(0.5, ge=0, le=100)
-    contact_model: Literal["hard", "soft"] = "hard"
-    torsional_friction: float = Field(0.0, ge=0, le=1)
+    friction: float = Field(DEFAULTS.friction, **LIMITS.bounds("friction"))
+    contact_model: Literal["hard", "soft"] = DEFAULTS.contact_model
+    torsional_friction: float = Field(DEFAULTS.torsional_friction, ge=0, le=1)
     robust: RobustSpec | None = None
-    cone_edges: int = Field(8, ge=3, le=64)
-    seed: int = Field(0, ge=0, le=2**32 - 1)
+    cone_edges: int = Field(DEFAULTS.cone_edges, **LIMITS.bounds("cone_edges"))
+    seed: int = Field(0, **LIMITS.bounds("seed"))
 
 
 class RankedGrasp(BaseModel):

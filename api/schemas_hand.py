@@ -1,17 +1,143 @@
-"""Request and response models of ``POST /v1/hand/analyze`` (docs/hands.md).
+"""The hand and the models of ``POST /v1/hand/analyze`` (docs/hands.md).
 
-The hand itself (:class:`HandSpec`: fingers as joints or Jacobians, the object pose)
-is defined in :mod:`service.schemas`, which ``POST /v1/forces`` shares for its joint
-torque limits. Conventions: SI; twists ``[v; w]``, wrenches ``[f; tau]``; contact
-normals INTO the object; the grasp map's torques about ``center`` divided by
-``torque_scale`` rho, so object twists are reported as ``[v; rho w]``.
+The hand (:class:`HandSpec`: fingers as joints or Jacobians, the object pose) is also
+what ``POST /v1/forces`` takes for its joint torque limits. Conventions: SI; twists
+``[v; w]``, wrenches ``[f; tau]``; contact normals INTO the object; the grasp map's
+torques about ``center`` divided by ``torque_scale`` rho, so object twists are reported
+as ``[v; rho w]``.
 """
 
 from __future__ import annotations
 
+import math
+from typing import Literal
+
 from pydantic import BaseModel, Field, field_validator, model_validator
 
-from .schemas import GraspRequest, HandSpec, Strict, Vec
+from .schemas_grasp import UNIT_TOL, GraspRequest, Strict, Vec
+
+HAND_LENGTH_MAX = 1e3  # m: bound on joint points and rigid-motion translations
+HAND_VALUE_MAX = 1e6  # bound on joint values (rad, m) and Jacobian entries
+HAND_JOINTS_MAX = 256  # bound on the total number of joints of a hand (columns of J_h)
+
+
+def _bounded(values, bound: float, what: str):
+    flat = [x for row in values for x in (row if isinstance(row, list) else [row])]
+    if any(abs(x) > bound for x in flat):
+        raise ValueError(f"{what} must be at most {bound:g} in absolute value")
+    return values
+
+
+class JointSpec(Strict):
+    """One finger joint at the finger's reference configuration (all joint angles 0), palm frame."""
+
+    type: Literal["revolute", "prismatic"] = Field("revolute", description=(
+        "revolute (angle in rad about `axis` through `point`) or prismatic (slide in m along `axis`)."),
+        examples=["revolute"])
+    axis: Vec = Field(min_length=3, max_length=3, description=(
+        f"Unit joint axis in the palm frame (length 1 within {UNIT_TOL:g}). Dimensionless."),
+        examples=[[0.0, 0.0, 1.0]])
+    point: Vec | None = Field(None, min_length=3, max_length=3, description=(
+        "A point on a revolute joint's axis, palm frame, metres (required for revolute)."),
+        examples=[[0.06, 0.0, 0.0]])
+
+    @field_validator("axis")
+    @classmethod
+    def _unit_axis(cls, v: Vec) -> Vec:
+        norm = math.sqrt(sum(x * x for x in v))
+        if abs(norm - 1.0) > UNIT_TOL:
+            raise ValueError(f"axis has length {norm:.6g}; it must be a unit vector (length 1)")
+        return v
+
+    @field_validator("point")
+    @classmethod
+    def _point_range(cls, v):
+        return v if v is None else _bounded(v, HAND_LENGTH_MAX, "point coordinates (m)")
+
+    @model_validator(mode="after")
+    def _point(self):
+        if self.type == "revolute" and self.point is None:
+            raise ValueError("point: required for a revolute joint")
+        return self
+
+
+class FingerSpec(Strict):
+    """A finger: a serial chain (joint twists and angles, product of exponentials) or its
+    spatial Jacobian at the current configuration, in the palm frame."""
+
+    joints: list[JointSpec] | None = Field(None, min_length=1, max_length=32, description=(
+        "Joints from the palm outwards, at joint angles 0. Give exactly one of joints or jacobian."),
+        examples=[[{"type": "revolute", "axis": [0, 0, 1], "point": [0.06, 0, 0]}]])
+    joint_angles: list[float] | None = Field(None, description=(
+        "Current joint values, rad (revolute) or m (prismatic), one per joint; default all 0."),
+        examples=[[0.1]])
+    tip: list[Vec] | None = Field(None, min_length=4, max_length=4, description=(
+        "Optional fingertip frame g_st(0) at joint angles 0 (4x4, palm frame, m): the answer then "
+        "reports the fingertip's current position by the product of exponentials."),
+        examples=[[[1, 0, 0, 0.03], [0, 1, 0, 0], [0, 0, 1, 0.05], [0, 0, 0, 1]]])
+    jacobian: list[Vec] | None = Field(None, min_length=6, max_length=6, description=(
+        "Instead of joints: the spatial Jacobian J^s (6 rows [v; w] by n joint columns) in the palm "
+        "frame at the current configuration; units m/s and rad/s per unit joint rate."),
+        examples=[[[0.0], [0.0], [1.0], [0.0], [0.0], [0.0]]])
+
+    @field_validator("joint_angles", "jacobian")
+    @classmethod
+    def _value_range(cls, v):
+        return v if v is None else _bounded(v, HAND_VALUE_MAX, "values")
+
+    @field_validator("tip")
+    @classmethod
+    def _tip_range(cls, v):
+        return v if v is None else _bounded(v, HAND_LENGTH_MAX, "entries (m)")
+
+    @model_validator(mode="after")
+    def _one_form(self):
+        if (self.joints is None) == (self.jacobian is None):
+            raise ValueError("joints: give exactly one of joints or jacobian")
+        if self.joints is not None:
+            if self.joint_angles is not None and len(self.joint_angles) != len(self.joints):
+                raise ValueError(f"joint_angles: must have one value per joint ({len(self.joints)}), "
+                                 f"got {len(self.joint_angles)}")
+            if self.tip is not None and any(len(r) != 4 for r in self.tip):
+                raise ValueError("tip: must be a 4x4 matrix")
+        else:
+            if self.joint_angles is not None or self.tip is not None:
+                raise ValueError("joint_angles: only with joints (a Jacobian is already at its configuration)")
+            n = len(self.jacobian[0])
+            if n < 1 or n > 32 or any(len(r) != n for r in self.jacobian):
+                raise ValueError("jacobian: must be 6 rows of the same length (1 to 32 joint columns)")
+        return self
+
+
+class HandSpec(Strict):
+    """The hand: its fingers in the palm frame and where the object sits."""
+
+    fingers: list[FingerSpec] = Field(min_length=1, max_length=64, description=(
+        "The fingers (at most 256 joints in all). Contact i is on finger i unless `contact_fingers` "
+        "says otherwise."),
+        examples=[[{"joints": [{"type": "prismatic", "axis": [0, 0, 1]}], "joint_angles": [0.0]}]])
+    object_pose: list[Vec] | None = Field(None, min_length=4, max_length=4, description=(
+        "g_so: the object frame (in which the contacts are given) in the palm frame, a 4x4 rigid "
+        "motion in metres. Default: identity (the contacts are in the palm frame)."),
+        examples=[[[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0.05], [0, 0, 0, 1]]])
+    contact_fingers: list[int] | None = Field(None, description=(
+        "The finger index (0-based) of each contact; default contact i on finger i (then there must "
+        "be as many fingers as contacts)."), examples=[[0, 1, 2]])
+
+    @field_validator("object_pose")
+    @classmethod
+    def _pose_range(cls, v):
+        return v if v is None else _bounded(v, HAND_LENGTH_MAX, "entries (m)")
+
+    @field_validator("fingers")
+    @classmethod
+    def _joint_count(cls, v):
+        # the answer holds n_q x n_q matrices (internal motions, stiffness): keep them small
+        n = sum(len(f.joints) if f.joints is not None else len(f.jacobian[0]) for f in v)
+        if n > HAND_JOINTS_MAX:
+            raise ValueError(f"the hand has {n} joints in all; at most {HAND_JOINTS_MAX} are allowed")
+        return v
+
 
 CURVATURE_MAX = 1e6  # 1/m: a radius of curvature of 1 micrometre
 RADIUS_MIN, FINGERTIP_RADIUS_MAX, OBJECT_RADIUS_MAX = 1e-6, 10.0, 1e3  # m
@@ -37,7 +163,7 @@ class PrincipalCurvatureSpec(Strict):
         if len(self.d1) != 3:
             raise ValueError("d1: must be a 3-vector")
         norm = sum(x * x for x in self.d1) ** 0.5
-        if abs(norm - 1.0) > 1e-6:
+        if abs(norm - 1.0) > UNIT_TOL:
             raise ValueError(f"d1: has length {norm:.6g}; it must be a unit vector")
         return self
 

@@ -1,11 +1,12 @@
 """Request and response models of the viewer's endpoints: mesh geometry, gripper boxes,
-and the wrench-space plot (same conventions as :mod:`service.schemas`)."""
+and the wrench-space plot (same conventions as :mod:`api.schemas`)."""
 
 from __future__ import annotations
 
 from pydantic import BaseModel, Field
 
-from .schemas import GraspRequest, ParallelJawSpec, Strict
+from .schemas import ParallelJawSpec
+from .schemas_grasp import GraspRequest, Strict
 
 
 class MeshGeometry(BaseModel):

@@ -14,13 +14,16 @@ import trimesh
 from scipy.spatial import cKDTree
 
 from graspq import solvers
+from graspq.limits import DEFAULTS
 
 from .gripper import ParallelJawGripper
 from .gripper import CollisionChecker
+from .metrics import Evaluation, names, needs_robust
 from .parallel_jaw import JawContacts, JawGrasps, antipodal_lines, jaw_contacts, with_approaches
+from .ranking import best_first, constant_torsion
 from .robust import Perturbation, RobustQuality, robust_quality
 
-JAW_METRICS = ("epsilon_l1", "robust_epsilon", "robust_lower", "force_closure_probability")
+METRICS = names("synthesis")
 
 
 @dataclass
@@ -35,19 +38,30 @@ class JawSynthesis:
     candidates_considered: int
 
 
-def _score(metric: str, eps: np.ndarray, rq: RobustQuality | None) -> np.ndarray:
-    if metric == "epsilon_l1":
-        return eps
-    if rq is None:
+def _check_metric(metric: str, robust: Perturbation | None) -> None:
+    if metric not in METRICS:
+        raise ValueError(f"unknown metric {metric!r}; expected one of {METRICS}")
+    if needs_robust(metric) and robust is None:
         raise ValueError(f"metric {metric!r} needs robust sampling")
-    return {"robust_epsilon": rq.mean_epsilon, "robust_lower": rq.lower_epsilon,
-            "force_closure_probability": rq.force_closure_probability}[metric]
+
+
+def _take(rq: RobustQuality, index) -> RobustQuality:
+    """The robust statistics of the candidates ``index`` picks."""
+    return RobustQuality(rq.mean_epsilon[index], rq.lower_epsilon[index], rq.std_epsilon[index],
+                         rq.force_closure_probability[index], rq.samples)
+
+
+def _best_first(metric: str, epsilon: np.ndarray, rq: RobustQuality | None) -> np.ndarray:
+    """The ranking of grasps whose epsilon_l1 and robust statistics are known."""
+    return best_first(metric, Evaluation([metric], robust=rq, known={"epsilon_l1": epsilon}).value(metric))
 
 
 def synthesize_parallel_jaw(mesh: trimesh.Trimesh, center, torque_scale: float, count: int = 10,
-                            gripper: ParallelJawGripper = ParallelJawGripper(), friction: float = 0.5,
-                            metric: str = "robust_epsilon", robust: Perturbation | None = Perturbation(),
-                            cone_edges: int = 8, seed: int = 0, surface_samples: int | None = None,
+                            gripper: ParallelJawGripper = ParallelJawGripper(),
+                            friction: float = DEFAULTS.friction, metric: str = "robust_epsilon",
+                            robust: Perturbation | None = Perturbation(),
+                            cone_edges: int = DEFAULTS.cone_edges, seed: int = 0,
+                            surface_samples: int | None = None,
                             preselect: int = 1, approaches: int = 8) -> JawSynthesis:
     """``count`` antipodal, collision-free parallel-jaw grasps ranked by ``metric``.
 
@@ -59,10 +73,7 @@ def synthesize_parallel_jaw(mesh: trimesh.Trimesh, center, torque_scale: float, 
     are found. Robust statistics are computed for those, and the ranking metric picks
     the final ``count``. Ties keep the candidates' order.
     """
-    if metric not in JAW_METRICS:
-        raise ValueError(f"unknown metric {metric!r}; expected one of {JAW_METRICS}")
-    if metric != "epsilon_l1" and robust is None:
-        raise ValueError(f"metric {metric!r} needs robust sampling")
+    _check_metric(metric, robust)
     if not (isinstance(count, int) and count >= 1):
         raise ValueError("count must be a positive integer")
     n_samples = surface_samples or max(200, 4 * count)
@@ -80,7 +91,7 @@ def synthesize_parallel_jaw(mesh: trimesh.Trimesh, center, torque_scale: float, 
     batch = solvers.make_grasp(lc.positions, lc.normals, friction=friction, model="soft",
                                torsional_friction=gamma, center=center, torque_scale=torque_scale)
     line_eps = np.atleast_1d(solvers.epsilon_l1(batch, cone_edges))
-    line_order = np.argsort(-line_eps, kind="stable")
+    line_order = best_first("epsilon_l1", line_eps)
     wanted = max(count * preselect, count)
     checker = CollisionChecker(mesh, gripper)
     picked_line: list[np.ndarray] = []
@@ -110,18 +121,21 @@ def synthesize_parallel_jaw(mesh: trimesh.Trimesh, center, torque_scale: float, 
         rq_lines = robust_quality(mesh, lc.positions[lines_used], lc.normals[lines_used], friction,
                                   "soft", gripper.torsional_friction, center, torque_scale, robust,
                                   cone_edges, seed)
-        rq = RobustQuality(*(getattr(rq_lines, f)[inverse] for f in
-                             ("mean_epsilon", "lower_epsilon", "std_epsilon", "force_closure_probability")),
-                           rq_lines.samples)
-        final = np.argsort(-_score(metric, eps[order], rq), kind="stable")[:count]
-        rq = RobustQuality(rq.mean_epsilon[final], rq.lower_epsilon[final], rq.std_epsilon[final],
-                           rq.force_closure_probability[final], rq.samples)
+        rq = _take(rq_lines, inverse)
+        final = _best_first(metric, eps[order], rq)[:count]
+        rq = _take(rq, final)
         order = order[final]
     else:
         order = order[:count]
     contacts = JawContacts(lc.positions[line], lc.normals[line], np.ones(len(line), bool))
     chosen = JawContacts(contacts.positions[order], contacts.normals[order], contacts.found[order])
     return JawSynthesis(grasps.take(order), chosen, eps[order], rq, metric, friction, gamma, considered)
+
+
+def computed_quality(result: "JawSynthesis | ContactSynthesis") -> dict[str, np.ndarray]:
+    """The quality measures synthesis computed for its grasps, by metric name (the
+    service reports them rather than computing them again)."""
+    return {"epsilon_l1": result.epsilon_l1}
 
 
 @dataclass
@@ -136,11 +150,13 @@ class ContactSynthesis:
 
 
 def synthesize_point_contacts(mesh: trimesh.Trimesh, center, torque_scale: float, k: int = 3,
-                              count: int = 10, model: str = "hard", friction: float = 0.5,
-                              torsional_friction: float = 0.0, robust: Perturbation | None = None,
-                              cone_edges: int = 8, seed: int = 0, candidates: int = 128,
-                              surface_points: int = 2000, iterations: int = 20,
-                              neighbours: int = 12) -> ContactSynthesis:
+                              count: int = 10, model: str = DEFAULTS.contact_model,
+                              friction: float = DEFAULTS.friction,
+                              torsional_friction: float = DEFAULTS.torsional_friction,
+                              robust: Perturbation | None = None, cone_edges: int = DEFAULTS.cone_edges,
+                              seed: int = 0, candidates: int = 128, surface_points: int = 2000,
+                              iterations: int = 20, neighbours: int = 12,
+                              metric: str = "epsilon_l1") -> ContactSynthesis:
     """``count`` distinct k-contact sets (3 <= k <= 6) maximising epsilon_l1.
 
     1. ``surface_points`` points spread evenly over the surface, with inward normals.
@@ -149,12 +165,14 @@ def synthesize_point_contacts(mesh: trimesh.Trimesh, center, torque_scale: float
        to one of its ``neighbours`` nearest surface points; all proposals are scored in
        one batch, and the improvements are kept.
     4. The best ``count`` distinct sets (no two with the same contact points) are
-       returned best first, with robust statistics when ``robust`` is given.
+       kept, with robust statistics when ``robust`` is given, and returned best first
+       by ``metric`` (robust ones need ``robust``).
     """
     if not (isinstance(k, int) and 3 <= k <= 6):
         raise ValueError("point-contact synthesis takes k from 3 to 6 contacts")
     if model not in ("hard", "soft"):
         raise ValueError("point-contact synthesis takes model 'hard' or 'soft'")
+    _check_metric(metric, robust)
     rng = np.random.default_rng(seed)
     pts, face = trimesh.sample.sample_surface_even(mesh, surface_points, seed=int(rng.integers(2**31)))
     normals = -mesh.face_normals[face]
@@ -180,7 +198,7 @@ def synthesize_point_contacts(mesh: trimesh.Trimesh, center, torque_scale: float
         new_value = np.where(distinct, score(proposal), -np.inf)
         better = new_value > value
         sets[better], value[better] = proposal[better], new_value[better]
-    order = np.argsort(-value, kind="stable")
+    order = best_first("epsilon_l1", value)
     chosen, seen = [], set()
     for i in order:
         key = tuple(sorted(sets[i].tolist()))
@@ -191,10 +209,12 @@ def synthesize_point_contacts(mesh: trimesh.Trimesh, center, torque_scale: float
         if len(chosen) == count:
             break
     chosen = np.array(chosen, dtype=int)
-    P, N = pts[sets[chosen]], normals[sets[chosen]]
+    P, N, eps = pts[sets[chosen]], normals[sets[chosen]], value[chosen]
     rq = None
     if robust is not None and len(chosen):
-        rq = robust_quality(mesh, P, N, friction, model,
-                            lambda mu: np.full(np.shape(mu), torsional_friction), center,
+        rq = robust_quality(mesh, P, N, friction, model, constant_torsion(torsional_friction), center,
                             torque_scale, robust, cone_edges, seed)
-    return ContactSynthesis(P, N, value[chosen], rq, model, friction, torsional_friction)
+        best = _best_first(metric, eps, rq)
+        P, N, eps = P[best], N[best], eps[best]
+        rq = _take(rq, best)
+    return ContactSynthesis(P, N, eps, rq, model, friction, torsional_friction)
