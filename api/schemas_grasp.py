@@ -27,6 +27,14 @@ MeshId = Annotated[str, Field(pattern=MESH_ID_PATTERN, description=(
     examples=["3f" * 32])]
 
 
+def unit_vector(v: Vec, name: str) -> Vec:
+    """``v`` when its length is 1 within UNIT_TOL; else a ValueError naming it."""
+    norm = math.sqrt(sum(x * x for x in v))
+    if abs(norm - 1.0) > UNIT_TOL:
+        raise ValueError(f"{name} has length {norm:.6g}; it must be a unit vector (length 1)")
+    return v
+
+
 class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
@@ -60,12 +68,9 @@ class Contact(Strict):
     @field_validator("normal")
     @classmethod
     def _unit(cls, v: Vec) -> Vec:
-        norm = math.sqrt(sum(x * x for x in v))
-        if norm == 0.0:
+        if math.sqrt(sum(x * x for x in v)) == 0.0:
             raise ValueError("normal is the zero vector; it must be a unit vector pointing into the object")
-        if abs(norm - 1.0) > UNIT_TOL:
-            raise ValueError(f"normal has length {norm:.6g}; it must be a unit vector (length 1)")
-        return v
+        return unit_vector(v, "normal")
 
 
 class GraspRequest(Strict):

@@ -9,23 +9,28 @@ as ``[v; rho w]``.
 
 from __future__ import annotations
 
-import math
 from typing import Literal
 
 from pydantic import BaseModel, Field, field_validator, model_validator
 
-from .schemas_grasp import UNIT_TOL, GraspRequest, Strict, Vec
+from .schemas_grasp import UNIT_TOL, GraspRequest, Strict, Vec, unit_vector
 
 HAND_LENGTH_MAX = 1e3  # m: bound on joint points and rigid-motion translations
 HAND_VALUE_MAX = 1e6  # bound on joint values (rad, m) and Jacobian entries
 HAND_JOINTS_MAX = 256  # bound on the total number of joints of a hand (columns of J_h)
 
 
-def _bounded(values, bound: float, what: str):
-    flat = [x for row in values for x in (row if isinstance(row, list) else [row])]
-    if any(abs(x) > bound for x in flat):
-        raise ValueError(f"{what} must be at most {bound:g} in absolute value")
-    return values
+def _within(bound: float, what: str):
+    """A field validator: every number of a list (or of a list of rows) at most ``bound`` in
+    absolute value; None passes."""
+    def check(cls, values):
+        if values is None:
+            return values
+        flat = [x for row in values for x in (row if isinstance(row, list) else [row])]
+        if any(abs(x) > bound for x in flat):
+            raise ValueError(f"{what} must be at most {bound:g} in absolute value")
+        return values
+    return check
 
 
 class JointSpec(Strict):
@@ -44,15 +49,9 @@ class JointSpec(Strict):
     @field_validator("axis")
     @classmethod
     def _unit_axis(cls, v: Vec) -> Vec:
-        norm = math.sqrt(sum(x * x for x in v))
-        if abs(norm - 1.0) > UNIT_TOL:
-            raise ValueError(f"axis has length {norm:.6g}; it must be a unit vector (length 1)")
-        return v
+        return unit_vector(v, "axis")
 
-    @field_validator("point")
-    @classmethod
-    def _point_range(cls, v):
-        return v if v is None else _bounded(v, HAND_LENGTH_MAX, "point coordinates (m)")
+    _point_range = field_validator("point")(_within(HAND_LENGTH_MAX, "point coordinates (m)"))
 
     @model_validator(mode="after")
     def _point(self):
@@ -80,15 +79,9 @@ class FingerSpec(Strict):
         "frame at the current configuration; units m/s and rad/s per unit joint rate."),
         examples=[[[0.0], [0.0], [1.0], [0.0], [0.0], [0.0]]])
 
-    @field_validator("joint_angles", "jacobian")
-    @classmethod
-    def _value_range(cls, v):
-        return v if v is None else _bounded(v, HAND_VALUE_MAX, "values")
+    _value_range = field_validator("joint_angles", "jacobian")(_within(HAND_VALUE_MAX, "values"))
 
-    @field_validator("tip")
-    @classmethod
-    def _tip_range(cls, v):
-        return v if v is None else _bounded(v, HAND_LENGTH_MAX, "entries (m)")
+    _tip_range = field_validator("tip")(_within(HAND_LENGTH_MAX, "entries (m)"))
 
     @model_validator(mode="after")
     def _one_form(self):
@@ -124,10 +117,7 @@ class HandSpec(Strict):
         "The finger index (0-based) of each contact; default contact i on finger i (then there must "
         "be as many fingers as contacts)."), examples=[[0, 1, 2]])
 
-    @field_validator("object_pose")
-    @classmethod
-    def _pose_range(cls, v):
-        return v if v is None else _bounded(v, HAND_LENGTH_MAX, "entries (m)")
+    _pose_range = field_validator("object_pose")(_within(HAND_LENGTH_MAX, "entries (m)"))
 
     @field_validator("fingers")
     @classmethod

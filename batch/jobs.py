@@ -26,14 +26,11 @@ from pydantic import ValidationError
 
 from graspq.meshes.gripper import quaternion_xyzw
 from graspq.meshes.loading import DEFAULT_MAX_FACES, LoadedMesh, MeshError, load_mesh
+from graspq.meshes.metrics import ROBUST_STATISTICS
 
 from graspq.api import domain
 from graspq.api import schemas as S
 from graspq.meshes.identity import mesh_id_for
-
-ROBUST_COLUMNS = {"robust_epsilon": "mean_epsilon", "robust_lower": "lower_epsilon",
-                  "robust_std_epsilon": "std_epsilon",
-                  "force_closure_probability": "force_closure_probability"}
 
 
 def chunk_seed(seed: int, chunk: int) -> int:
@@ -109,7 +106,7 @@ def synthesis_rows(result: dict, metric: str, friction: float) -> list[dict]:
         fc = q.get("force_closure")
         if isinstance(fc, dict):  # as the rank metric: the SOCP margin when closed, else 0
             row["force_closure_margin"] = fc["margin"] if fc["closed"] else 0.0
-        for col, key in ROBUST_COLUMNS.items():
+        for col, key in ROBUST_STATISTICS.items():  # robust metric columns, from the registry
             row[col] = rob.get(key)
         if pose is not None:
             row.update(pose_matrix=pose["matrix"], pose_quaternion_xyzw=pose["quaternion_xyzw"],

@@ -207,15 +207,10 @@ def _closure(test: str):
     return compute
 
 
-def margin_if_closed(closed, margin):
-    """The force-closure margin where closed, else 0: an order for closed grasps that puts
-    the others last but one."""
-    return np.where(closed, margin, 0.0)
-
-
 def _force_closure_margin(ev: Evaluation) -> np.ndarray:
+    """The exact-closure margin where closed, else 0."""
     res = ev.closure("force_closure")
-    return margin_if_closed(np.atleast_1d(res.closed), np.atleast_1d(res.margin))
+    return np.where(np.atleast_1d(res.closed), np.atleast_1d(res.margin), 0.0)
 
 
 def _epsilon_linf(ev: Evaluation) -> np.ndarray:
@@ -287,7 +282,7 @@ METRICS: dict[str, Metric] = {m.name: m for m in [
             "Lower percentile of epsilon_l1 over the perturbed copies.", [R, S], _ROBUST,
             robust_statistic="lower_epsilon"),
     _metric("robust_std_epsilon", _robust_field("std_epsilon"),
-            "Standard deviation of epsilon_l1 over the perturbed copies (reported, not ranked by).", [],
+            "Standard deviation of epsilon_l1 over the perturbed copies.", [],
             _ROBUST, False, robust_statistic="std_epsilon"),
     _metric("force_closure_probability", _robust_field("force_closure_probability"),
             "Fraction of the perturbed copies that are force closed, 0 to 1.", [R, S], _ROBUST,
