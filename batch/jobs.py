@@ -117,9 +117,10 @@ def synthesis_rows(result: dict, metric: str, friction: float) -> list[dict]:
 
 
 def _synthesize_with_epsilon(req: S.SynthesizeRequest, store: LocalMeshes) -> dict:
-    """``domain.synthesize``'s answer, with epsilon_l1 computed even when the request's
-    ``quality_metrics`` leave it out (it fills the ``epsilon_l1`` column, and ``value``
-    when it is the ranking metric); each grasp's ``quality`` keeps only the measures asked."""
+    """``domain.synthesize``'s answer, with synthesis's own epsilon_l1 even when the
+    request's ``quality_metrics`` leave it out (it fills the ``epsilon_l1`` column, and
+    ``value`` when it is the ranking metric); each grasp's ``quality`` keeps only the
+    measures asked."""
     asked = list(req.quality_metrics)
     if "epsilon_l1" in asked:
         return domain.synthesize(req, store)

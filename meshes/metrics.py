@@ -168,12 +168,6 @@ class Evaluation:
         return self.timed(test, run)
 
 
-def evaluate(names, **evaluation) -> dict:
-    """``{name: values}`` of the named metrics, sharing one :class:`Evaluation`."""
-    ev = Evaluation(tuple(names), **evaluation)
-    return {n: ev.value(n) for n in names}
-
-
 # ------------------------------------------------------------------ the computations
 
 def _hull_field(name: str):
