@@ -33,7 +33,7 @@ class Limits:
     cone_edges: tuple[int, int] = (3, 64)
     friction: tuple[float, float] = (0.0, 100.0)
     torsional_friction: tuple[float, float] = (0.0, 10.0)  # γ (m) of a contact or a request
-    seed: tuple[int, int] = (0, 2**32 - 1)  # random seeds (numpy takes any; JSON clients 32 bits)
+    seed: tuple[int, int] = (0, 2**32 - 1)  # random seeds: 32 bits
 
     def bounds(self, name: str) -> dict:
         """``{"ge": low, "le": high}`` of a limit, for a pydantic ``Field``.

@@ -44,8 +44,8 @@ class Settings(BaseSettings):
     max_queue: int = Field(64, ge=0, description="requests waiting for a slot per worker; beyond: 503 + Retry-After")
     queue_timeout_s: float = Field(10.0, gt=0, description="longest wait in the queue before a 503")
     retry_after_s: int = Field(1, ge=1, description="Retry-After seconds sent with a 503")
-    solver_time_limit_s: float = Field(DEFAULTS.solver_time_limit_s, gt=0, description="time limit of each solver call; "
-                                       "beyond it a result has status time_limit")
+    solver_time_limit_s: float = Field(DEFAULTS.solver_time_limit_s, gt=0, description=(
+        "time limit of each solver call; beyond it a result has status time_limit"))
     api_keys: SecretStr | None = Field(None, description="comma-separated API keys; when set, every "
                                        "route but /healthz and /readyz needs one (never logged)")
     cors_origins: str = Field("", description="comma-separated origins allowed by CORS (default: CORS off)")
