@@ -1,5 +1,7 @@
-"""The domain function behind ``POST /v1/hand/analyze``, and the hand builder that
-``POST /v1/forces`` shares for joint torque limits. Plain data in, plain data out."""
+"""The domain function behind ``POST /v1/hand/analyze``: a hand and a grasp in, the hand
+Jacobian, manipulability, structural forces, joint torques and stiffness out. Plain data
+in, plain data out; the hand itself is built by :mod:`graspq.api.pipeline` (which
+``POST /v1/forces`` shares for joint torque limits)."""
 
 from __future__ import annotations
 
@@ -8,13 +10,13 @@ import time
 import numpy as np
 
 from graspq import solvers
+from graspq.errors import InvalidInput
 from graspq.meshes.surface import (
     closest_points,
     default_curvature_radius,
     principal_curvatures,
 )
 from graspq.solvers import hand as H
-from graspq.solvers import kinematics as K
 from graspq.solvers.stiffness import (
     curvature_tensor,
     grasp_stiffness,
@@ -22,73 +24,16 @@ from graspq.solvers.stiffness import (
     sphere_curvature,
 )
 
-from . import schemas as S
+from . import pipeline as P
 from . import schemas_hand as SH
-from .analyze import _plain
-from .domain import DomainError, _frame, _grasp
-from graspq.service.store import MeshStore  # TODO(arch): a mesh-source protocol
-
-JACOBIAN_MAX = 1e6
-
-
-def _rigid_motion(M, field: str) -> np.ndarray:
-    if len(M) != 4 or any(len(r) != 4 for r in M):  # also ragged rows, which np.asarray refuses
-        raise DomainError(field, "shape", "must be a 4x4 matrix")
-    g = np.asarray(M, float)
-    if g.shape != (4, 4):
-        raise DomainError(field, "shape", "must be a 4x4 matrix")
-    R = g[:3, :3]
-    if (not np.allclose(R.T @ R, np.eye(3), atol=1e-6) or np.linalg.det(R) <= 0
-            or not np.allclose(g[3], [0, 0, 0, 1], atol=1e-12)):
-        raise DomainError(field, "not_rigid", "must be a rigid motion [[R, p], [0, 0, 0, 1]] with R a proper rotation")
-    return g
-
-
-def build_fingers(hand: S.HandSpec, where: str = "hand") -> list[H.Finger]:
-    """:class:`solvers.hand.Finger` objects from the request's fingers."""
-    fingers = []
-    for i, f in enumerate(hand.fingers):
-        at = f"{where}.fingers[{i}]"
-        if f.jacobian is not None:
-            fingers.append(H.jacobian_finger(np.array(f.jacobian, float)))
-            continue
-        twists = np.array([K.prismatic_twist(j.axis) if j.type == "prismatic"
-                           else K.revolute_twist(j.axis, j.point) for j in f.joints])
-        theta = np.zeros(len(f.joints)) if f.joint_angles is None else np.array(f.joint_angles, float)
-        g0 = None if f.tip is None else _rigid_motion(f.tip, f"{at}.tip")
-        fingers.append(H.serial_finger(twists, theta, g0))
-    return fingers
-
-
-def hand_jacobian_of(req, grasp: solvers.Grasp, where: str = "hand"):
-    """``(J_h, fingers, g_so)`` of a request with a ``hand``; DomainErrors name the field."""
-    hand = getattr(req, where)
-    if grasp.dim != 3:
-        raise DomainError("dimension", "needs_3d", "hands need 3-D contacts")
-    fingers = build_fingers(hand, where)
-    g_so = None if hand.object_pose is None else _rigid_motion(hand.object_pose, f"{where}.object_pose")
-    k, n = grasp.num_contacts, len(fingers)
-    owner = hand.contact_fingers
-    if owner is None and n != k:
-        raise DomainError(f"{where}.fingers", "count_mismatch",
-                          f"{n} fingers for {k} contacts: give one finger per contact, or contact_fingers")
-    if owner is not None:
-        if len(owner) != k:
-            raise DomainError(f"{where}.contact_fingers", "count_mismatch", f"must name one finger per contact ({k})")
-        bad = [j for j in owner if not 0 <= j < n]
-        if bad:
-            raise DomainError(f"{where}.contact_fingers", "out_of_range", f"finger indices must be 0..{n - 1}, got {bad[0]}")
-    J = H.hand_jacobian(grasp, fingers, g_so, owner)
-    if not np.isfinite(J).all() or np.abs(J).max(initial=0.0) > JACOBIAN_MAX:
-        raise DomainError(where, "out_of_range", f"the hand Jacobian has entries above {JACOBIAN_MAX:g} "
-                          "(m/s per unit joint rate): check the joint points, contact positions and object_pose")
-    return J, fingers, g_so
+from .mesh_source import MeshSource
+from .output import frame, plain
 
 
 def _stacked(values: list, sizes: list[int], field: str, unit: str) -> np.ndarray:
     for i, (v, n) in enumerate(zip(values, sizes)):
         if len(v) != n:
-            raise DomainError(f"{field}[{i}]", "wrong_length", f"must have {n} numbers (the contact's B_c coordinates, {unit})")
+            raise InvalidInput(f"{field}[{i}]", "wrong_length", f"must have {n} numbers (the contact's B_c coordinates, {unit})")
     return np.concatenate([np.asarray(v, float) for v in values])
 
 
@@ -97,7 +42,7 @@ def _diagonal(value, n: int, field: str, what: str) -> np.ndarray:
     if v.ndim == 0:
         return np.full(n, float(v))
     if v.shape != (n,):
-        raise DomainError(field, "wrong_length", f"must be one number or one per {what} ({n}), got {v.size}")
+        raise InvalidInput(field, "wrong_length", f"must be one number or one per {what} ({n}), got {v.size}")
     return v
 
 
@@ -111,17 +56,17 @@ def _stiffness(value, n: int, field: str, what: str) -> np.ndarray:
         return _diagonal(value, n, field, what)
     M = np.asarray(value, float)  # square and bounded: checked by the schema
     if M.shape != (n, n):
-        raise DomainError(field, "wrong_shape", f"must be {n}x{n} (one row and column per {what}), "
+        raise InvalidInput(field, "wrong_shape", f"must be {n}x{n} (one row and column per {what}), "
                           f"got {M.shape[0]}x{M.shape[1]}")
     asym = float(np.abs(M - M.T).max())
     if asym > SYMMETRY_RTOL * float(np.abs(M).max()):
-        raise DomainError(field, "not_symmetric", f"must be symmetric: |M - M^T| is {asym:.3g}, above "
+        raise InvalidInput(field, "not_symmetric", f"must be symmetric: |M - M^T| is {asym:.3g}, above "
                           f"{SYMMETRY_RTOL:g} of the largest entry")
     M = 0.5 * (M + M.T)
     try:
         np.linalg.cholesky(M)
     except np.linalg.LinAlgError:
-        raise DomainError(field, "not_positive_definite", "must be positive definite (its Cholesky "
+        raise InvalidInput(field, "not_positive_definite", "must be positive definite (its Cholesky "
                           f"factorisation fails; smallest eigenvalue {np.linalg.eigvalsh(M)[0]:.3g})") from None
     return M
 
@@ -133,37 +78,37 @@ NORMAL_AGREEMENT = 0.9  # cos of the largest angle between a contact normal and 
 def _per_contact(values: list, k: int, field: str) -> list:
     """One entry for every contact, or one per contact, as k entries."""
     if len(values) not in (1, k):
-        raise DomainError(field, "wrong_length", f"must have one entry, or one per contact ({k})")
+        raise InvalidInput(field, "wrong_length", f"must have one entry, or one per contact ({k})")
     return list(values) * k if len(values) == 1 else list(values)
 
 
-def _mesh_curvatures(req, grasp: solvers.Grasp, store: MeshStore, which: list[int], R: float | None) -> tuple:
+def _mesh_curvatures(req, grasp: solvers.Grasp, meshes: MeshSource, which: list[int], R: float | None) -> tuple:
     """Curvature tensors (len(which), 3, 3) of the request's mesh at the contacts ``which``
     (their closest surface points, in the contacts' tangent planes), and the ball radius."""
     at = "stiffness.rolling.object_curvature"
     if req.mesh_id is None:
-        raise DomainError("mesh_id", "required", f"{at}: mesh: true needs the request's mesh_id")
-    lm = store.get(req.mesh_id)
+        raise InvalidInput("mesh_id", "required", f"{at}: mesh: true needs the request's mesh_id")
+    lm = meshes.get(req.mesh_id)
     if R is not None and R > lm.characteristic_length:
-        raise DomainError("stiffness.rolling.curvature_radius", "out_of_range",
+        raise InvalidInput("stiffness.rolling.curvature_radius", "out_of_range",
                           f"must be at most the mesh's characteristic length ({lm.characteristic_length:.6g} m)")
     R = default_curvature_radius(lm.mesh) if R is None else R
     p, n = grasp.positions[0][which], grasp.normals[0][which]
     s = closest_points(lm.mesh, p)
     for j, i in enumerate(which):
         if s.distances[j] > R:
-            raise DomainError(f"contacts[{i}].position", "off_surface",
+            raise InvalidInput(f"contacts[{i}].position", "off_surface",
                               f"is {s.distances[j]:.3g} m from the mesh surface, farther than the curvature ball "
                               f"radius {R:.3g} m: move it onto the surface (snap: true) or give its curvature")
         if float(n[j] @ s.normals[j]) < NORMAL_AGREEMENT:
-            raise DomainError(f"contacts[{i}].normal", "off_surface",
+            raise InvalidInput(f"contacts[{i}].normal", "off_surface",
                               "differs from the mesh's inward normal at the contact by more than 25 degrees: "
                               "use snap: true or give its curvature")
     c = principal_curvatures(lm.mesh, np.array(s.points), normals=n, radius=R)
     return curvature_tensor(c.k1, c.k2, c.d1, c.d2), c.radius
 
 
-def _object_curvatures(req, grasp: solvers.Grasp, store: MeshStore) -> tuple[np.ndarray, list[str], float | None]:
+def _object_curvatures(req, grasp: solvers.Grasp, meshes: MeshSource) -> tuple[np.ndarray, list[str], float | None]:
     """The object's curvature tensors (k, 3, 3) [1/m] at the contacts, their sources and
     the mesh ball radius (None when no curvature came from the mesh)."""
     spec = req.stiffness.rolling
@@ -184,7 +129,7 @@ def _object_curvatures(req, grasp: solvers.Grasp, store: MeshStore) -> tuple[np.
         elif c.principal is not None:
             d1 = np.asarray(c.principal.d1, float)
             if abs(d1 @ n[i]) > TANGENT_TOL:
-                raise DomainError(f"{field}.principal.d1", "not_tangent",
+                raise InvalidInput(f"{field}.principal.d1", "not_tangent",
                                   f"must lie in contact {i}'s tangent plane: |d1 . n| = {abs(d1 @ n[i]):.3g} "
                                   f"is above {TANGENT_TOL:g}")
             d1 = d1 - (d1 @ n[i]) * n[i]
@@ -200,7 +145,7 @@ def _object_curvatures(req, grasp: solvers.Grasp, store: MeshStore) -> tuple[np.
     mesh = [i for i, s in enumerate(sources) if s == "mesh"]
     R = None
     if mesh:
-        Ko[mesh], R = _mesh_curvatures(req, grasp, store, mesh, spec.curvature_radius)
+        Ko[mesh], R = _mesh_curvatures(req, grasp, meshes, mesh, spec.curvature_radius)
     return Ko, sources, R
 
 
@@ -213,13 +158,13 @@ def _principal(Ko: np.ndarray, frames: np.ndarray, sources: list[str]) -> list[d
     return [{"k1": a[1], "k2": a[0], "d1": u, "d2": v, "source": s} for a, u, v, s in zip(lam, d1, d2, sources)]
 
 
-def _rolling(req: SH.HandAnalyzeRequest, grasp: solvers.Grasp, sizes: list[int], store: MeshStore) -> dict:
+def _rolling(req: SH.HandAnalyzeRequest, grasp: solvers.Grasp, sizes: list[int], meshes: MeshSource) -> dict:
     """K_obj of spherical fingertips on cartesian springs, preloaded by the contact forces."""
     spec = req.stiffness.rolling
     if req.contact_forces is None:
-        raise DomainError("contact_forces", "required", "the rolling stiffness needs the contact forces (the preload)")
+        raise InvalidInput("contact_forces", "required", "the rolling stiffness needs the contact forces (the preload)")
     if any(m is not solvers.ContactModel.HARD for m in grasp.models):
-        raise DomainError("contacts", "model", "the rolling stiffness needs hard contacts (point contacts with friction)")
+        raise InvalidInput("contacts", "model", "the rolling stiffness needs hard contacts (point contacts with friction)")
     k = grasp.num_contacts
     at = "stiffness.rolling"
     kdp = _per_contact(spec.finger_stiffness, k, f"{at}.finger_stiffness")
@@ -229,7 +174,7 @@ def _rolling(req: SH.HandAnalyzeRequest, grasp: solvers.Grasp, sizes: list[int],
     p, n = grasp.positions[0], grasp.normals[0]
     forces = np.einsum("kab,kb->ka", grasp.frames[0], local)
     K_dp = np.array([np.diag(d) for d in np.array(kdp, float)])
-    Ko, sources, R = _object_curvatures(req, grasp, store)
+    Ko, sources, R = _object_curvatures(req, grasp, meshes)
     res = rolling_contact_stiffness(p, n, forces, K_dp, p - r_f[:, None] * n, Ko,
                                     sphere_curvature(r_f, n), center=grasp.center[0])
     out = {"K": res.K if res.status == "ok" else None, "status": res.status, "message": res.message,
@@ -239,15 +184,15 @@ def _rolling(req: SH.HandAnalyzeRequest, grasp: solvers.Grasp, sizes: list[int],
     return out
 
 
-def analyze_hand(req: SH.HandAnalyzeRequest, store: MeshStore) -> dict:
+def hand_analysis(req: SH.HandAnalyzeRequest, meshes: MeshSource) -> dict:
     t: dict = {}
     t0 = time.perf_counter()
-    grasp, _, _ = _grasp(req, store)
-    J, fingers, g_so = hand_jacobian_of(req, grasp)
+    grasp = P.grasp_input(req, meshes).grasp
+    J, fingers, g_so = P.hand_jacobian(req.hand, grasp)
     try:
         a = H.analyze_hand(grasp, fingers, g_so, req.hand.contact_fingers)
     except np.linalg.LinAlgError as exc:
-        raise DomainError("hand", "numerical", f"the hand Jacobian could not be decomposed: {exc}") from None
+        raise InvalidInput("hand", "numerical", f"the hand Jacobian could not be decomposed: {exc}") from None
     sizes = [int(solvers.wrench_basis(m, 3).shape[1]) for m in grasp.models]
     m = a.measures
     out = {
@@ -259,11 +204,11 @@ def analyze_hand(req: SH.HandAnalyzeRequest, store: MeshStore) -> dict:
         "joints_per_finger": [f.joints for f in fingers], "force_coordinates": sizes,
         "contacts_in_palm": H.contact_poses(grasp, g_so)[:, :3, 3],
         "fingertips": [None if f.tip is None else f.tip[:3, 3] for f in fingers],
-        **_frame(grasp),
+        **frame(grasp),
     }
     if req.contact_forces is not None:
         if len(req.contact_forces) != grasp.num_contacts:
-            raise DomainError("contact_forces", "count_mismatch",
+            raise InvalidInput("contact_forces", "count_mismatch",
                               f"must have one entry per contact ({grasp.num_contacts})")
         f = _stacked(req.contact_forces, sizes, "contact_forces", "N")
         out["joint_torques"] = H.joint_torques(J, f)
@@ -277,7 +222,7 @@ def analyze_hand(req: SH.HandAnalyzeRequest, store: MeshStore) -> dict:
             r = grasp_stiffness(a.grasp_map, J, contact_stiffness=Kc, **kw)
             out["stiffness"].update(K=r.K if r.status == "ok" else None, status=r.status, form=r.form)
         if st.rolling is not None:
-            out["stiffness"]["rolling"] = _rolling(req, grasp, sizes, store)
+            out["stiffness"]["rolling"] = _rolling(req, grasp, sizes, meshes)
     t["total"] = (time.perf_counter() - t0) * 1e3
     out["timings_ms"] = t
-    return _plain(out)
+    return plain(out)

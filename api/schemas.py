@@ -13,6 +13,7 @@ from typing import Annotated, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from graspq.errors import InvalidInput
 from graspq.meshes.identity import MESH_ID_PATTERN
 
 UNIT_TOL = 1e-6
@@ -291,7 +292,7 @@ class JointSpec(Strict):
     @model_validator(mode="after")
     def _point(self):
         if self.type == "revolute" and self.point is None:
-            raise ValueError("point: required for a revolute joint")
+            raise InvalidInput("point", "required", "required for a revolute joint")
         return self
 
 
@@ -327,19 +328,19 @@ class FingerSpec(Strict):
     @model_validator(mode="after")
     def _one_form(self):
         if (self.joints is None) == (self.jacobian is None):
-            raise ValueError("joints: give exactly one of joints or jacobian")
+            raise InvalidInput("joints", "conflict", "give exactly one of joints or jacobian")
         if self.joints is not None:
             if self.joint_angles is not None and len(self.joint_angles) != len(self.joints):
-                raise ValueError(f"joint_angles: must have one value per joint ({len(self.joints)}), "
+                raise InvalidInput("joint_angles", "invalid", f"must have one value per joint ({len(self.joints)}), "
                                  f"got {len(self.joint_angles)}")
             if self.tip is not None and any(len(r) != 4 for r in self.tip):
-                raise ValueError("tip: must be a 4x4 matrix")
+                raise InvalidInput("tip", "invalid", "must be a 4x4 matrix")
         else:
             if self.joint_angles is not None or self.tip is not None:
-                raise ValueError("joint_angles: only with joints (a Jacobian is already at its configuration)")
+                raise InvalidInput("joint_angles", "conflict", "only with joints (a Jacobian is already at its configuration)")
             n = len(self.jacobian[0])
             if n < 1 or n > 32 or any(len(r) != n for r in self.jacobian):
-                raise ValueError("jacobian: must be 6 rows of the same length (1 to 32 joint columns)")
+                raise InvalidInput("jacobian", "invalid", "must be 6 rows of the same length (1 to 32 joint columns)")
         return self
 
 
@@ -411,31 +412,31 @@ class ForcesRequest(GraspRequest):
     @model_validator(mode="after")
     def _torque_limits(self):
         if (self.hand is None) != (self.joint_torque_limits is None):
-            raise ValueError("joint_torque_limits: give both hand and joint_torque_limits, or neither")
+            raise InvalidInput("joint_torque_limits", "conflict", "give both hand and joint_torque_limits, or neither")
         if self.joint_torque_limits is not None and any(not 0 < x <= 1e9 for x in self.joint_torque_limits):
-            raise ValueError("joint_torque_limits: every limit must be positive and at most 1e9 (N m, N)")
+            raise InvalidInput("joint_torque_limits", "invalid", "every limit must be positive and at most 1e9 (N m, N)")
         return self
 
     @model_validator(mode="after")
     def _wrench_dims(self):
         if self.objective == "max_margin" and self.max_normal_force is None:
-            raise ValueError("max_normal_force: required with objective max_margin")
+            raise InvalidInput("max_normal_force", "required", "required with objective max_margin")
         given = [n for n in ("external_wrenches", "motion", "trajectory") if getattr(self, n) is not None]
         if len(given) != 1:
-            raise ValueError(f"{given[-1] if given else 'external_wrenches'}: give exactly one of "
-                             f"external_wrenches, motion or trajectory (got {len(given)})")
+            raise InvalidInput(given[-1] if given else "external_wrenches", "conflict",
+                               f"give exactly one of external_wrenches, motion or trajectory (got {len(given)})")
         if given[0] != "external_wrenches" and self.body is None:
-            raise ValueError(f"body: required with {given[0]} (mass or density)")
+            raise InvalidInput("body", "required", f"required with {given[0]} (mass or density)")
         if self.body is not None:  # checked here: errors of a model named "body" would lose their path
             if (self.body.mass is None) == (self.body.density is None):
-                raise ValueError("body.mass: give exactly one of mass or density")
+                raise InvalidInput("body.mass", "conflict", "give exactly one of mass or density")
             if self.body.inertia is not None and any(len(r) != 3 for r in self.body.inertia):
-                raise ValueError("body.inertia: must be 3x3")
+                raise InvalidInput("body.inertia", "invalid", "must be 3x3")
         if self.max_acceleration is not None:
             if given[0] == "external_wrenches":
-                raise ValueError("max_acceleration: needs body and motion or trajectory")
+                raise InvalidInput("max_acceleration", "required", "needs body and motion or trajectory")
             if self.max_acceleration.max_normal_force is None and self.max_normal_force is None:
-                raise ValueError("max_acceleration.max_normal_force: required (or the request's "
+                raise InvalidInput("max_acceleration.max_normal_force", "required", "required (or the request's "
                                  "max_normal_force)")
         return self
 
@@ -643,7 +644,7 @@ class SynthesizeRequest(Strict):
     @model_validator(mode="after")
     def _robust(self):
         if self.metric != "epsilon_l1" and self.robust is None:
-            raise ValueError(f"robust: required with metric {self.metric}")
+            raise InvalidInput("robust", "required", f"required with metric {self.metric}")
         return self
 
 

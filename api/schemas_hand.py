@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from pydantic import BaseModel, Field, field_validator, model_validator
 
+from graspq.errors import InvalidInput
+
 from .schemas import GraspRequest, HandSpec, Strict, Vec
 
 CURVATURE_MAX = 1e6  # 1/m: a radius of curvature of 1 micrometre
@@ -33,12 +35,12 @@ class PrincipalCurvatureSpec(Strict):
     def _values(self):
         for name in ("k1", "k2"):
             if abs(getattr(self, name)) > CURVATURE_MAX:
-                raise ValueError(f"{name}: must be at most {CURVATURE_MAX:g} 1/m in absolute value")
+                raise InvalidInput(name, "invalid", f"must be at most {CURVATURE_MAX:g} 1/m in absolute value")
         if len(self.d1) != 3:
-            raise ValueError("d1: must be a 3-vector")
+            raise InvalidInput("d1", "invalid", "must be a 3-vector")
         norm = sum(x * x for x in self.d1) ** 0.5
         if abs(norm - 1.0) > 1e-6:
-            raise ValueError(f"d1: has length {norm:.6g}; it must be a unit vector")
+            raise InvalidInput("d1", "invalid", f"has length {norm:.6g}; it must be a unit vector")
         return self
 
 
@@ -65,18 +67,18 @@ class ObjectCurvatureSpec(Strict):
     def _one(self):
         given = [k for k in ("radius", "principal", "form", "mesh") if getattr(self, k) not in (None, False)]
         if len(given) != 1:
-            raise ValueError("radius: give exactly one of radius, principal, form and mesh: true"
+            raise InvalidInput("radius", "conflict", "give exactly one of radius, principal, form and mesh: true"
                              + (f" (got {', '.join(given)})" if given else ""))
         if self.radius is not None and not RADIUS_MIN <= abs(self.radius) <= OBJECT_RADIUS_MAX:
-            raise ValueError(f"radius: must be between {RADIUS_MIN:g} and {OBJECT_RADIUS_MAX:g} m in absolute value")
+            raise InvalidInput("radius", "invalid", f"must be between {RADIUS_MIN:g} and {OBJECT_RADIUS_MAX:g} m in absolute value")
         if self.form is not None:
             F = self.form
             if len(F) != 2 or any(len(r) != 2 for r in F):
-                raise ValueError("form: must be a 2x2 matrix (rows in the tangent basis t1, t2)")
+                raise InvalidInput("form", "invalid", "must be a 2x2 matrix (rows in the tangent basis t1, t2)")
             if any(abs(x) > CURVATURE_MAX for r in F for x in r):
-                raise ValueError(f"form: entries must be at most {CURVATURE_MAX:g} 1/m in absolute value")
+                raise InvalidInput("form", "invalid", f"entries must be at most {CURVATURE_MAX:g} 1/m in absolute value")
             if abs(F[0][1] - F[1][0]) > 1e-9 * max(1.0, abs(F[0][1]), abs(F[1][0])):
-                raise ValueError("form: must be symmetric")
+                raise InvalidInput("form", "invalid", "must be symmetric")
         return self
 
 
@@ -108,22 +110,22 @@ class RollingStiffnessSpec(Strict):
     @model_validator(mode="after")
     def _values(self):
         if any(len(k) != 6 or any(not 0 <= x <= 1e12 for x in k) for k in self.finger_stiffness):
-            raise ValueError("finger_stiffness: each entry must be 6 numbers from 0 to 1e12")
+            raise InvalidInput("finger_stiffness", "invalid", "each entry must be 6 numbers from 0 to 1e12")
         r = self.fingertip_radius
         radii = r if isinstance(r, list) else [r]
         if not radii or any(not RADIUS_MIN <= x <= FINGERTIP_RADIUS_MAX for x in radii):
-            raise ValueError(f"fingertip_radius: must be between {RADIUS_MIN:g} and {FINGERTIP_RADIUS_MAX:g} m "
+            raise InvalidInput("fingertip_radius", "invalid", f"must be between {RADIUS_MIN:g} and {FINGERTIP_RADIUS_MAX:g} m "
                              "(one number, or a non-empty list)")
         if (self.object_radius is None) == (self.object_curvature is None):
-            raise ValueError("object_radius: give exactly one of object_radius and object_curvature")
+            raise InvalidInput("object_radius", "conflict", "give exactly one of object_radius and object_curvature")
         if self.object_radius is not None and not RADIUS_MIN <= abs(self.object_radius) <= OBJECT_RADIUS_MAX:
-            raise ValueError(f"object_radius: must be between {RADIUS_MIN:g} and {OBJECT_RADIUS_MAX:g} m "
+            raise InvalidInput("object_radius", "invalid", f"must be between {RADIUS_MIN:g} and {OBJECT_RADIUS_MAX:g} m "
                              "in absolute value")
         if self.curvature_radius is not None:
             if not 0 < self.curvature_radius <= 1e3:
-                raise ValueError("curvature_radius: must be positive and at most 1e3 m")
+                raise InvalidInput("curvature_radius", "invalid", "must be positive and at most 1e3 m")
             if not any(c.mesh for c in self.object_curvature or []):
-                raise ValueError("curvature_radius: only used with object_curvature entries mesh: true")
+                raise InvalidInput("curvature_radius", "conflict", "only used with object_curvature entries mesh: true")
         return self
 
 
@@ -170,21 +172,21 @@ class StiffnessSpec(Strict):
     @model_validator(mode="after")
     def _positive(self):
         if self.contact is None and self.rolling is None:
-            raise ValueError("contact: give contact (classical stiffness) and/or rolling")
+            raise InvalidInput("contact", "conflict", "give contact (classical stiffness) and/or rolling")
         if self.contact is None and self.joint is not None:
-            raise ValueError("contact: required with joint")
+            raise InvalidInput("contact", "required", "required with joint")
         for name in ("contact", "joint"):
             v = getattr(self, name)
             if isinstance(v, list) and v and isinstance(v[0], list):  # a full matrix
                 if any(len(row) != len(v) for row in v):
-                    raise ValueError(f"{name}: a matrix must be square (n rows of n numbers), got rows of "
+                    raise InvalidInput(name, "invalid", f"a matrix must be square (n rows of n numbers), got rows of "
                                      f"lengths {sorted({len(row) for row in v})} for {len(v)} rows")
                 if any(abs(x) > 1e12 for row in v for x in row):
-                    raise ValueError(f"{name}: matrix entries must be at most 1e12 in absolute value")
+                    raise InvalidInput(name, "invalid", f"matrix entries must be at most 1e12 in absolute value")
                 continue  # size, symmetry and positive definiteness: domain_hand (it knows n_c, n_q)
             values = [] if v is None else (v if isinstance(v, list) else [v])
             if any(not 0 < x <= 1e12 for x in values) or (isinstance(v, list) and not v):
-                raise ValueError(f"{name}: stiffnesses must be positive and at most 1e12 (a non-empty list, "
+                raise InvalidInput(name, "invalid", f"stiffnesses must be positive and at most 1e12 (a non-empty list, "
                                  "one number or a square matrix)")
         return self
 

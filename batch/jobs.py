@@ -1,7 +1,7 @@
 """The work of one executor task: one object (synthesis) or one grasp chunk (ranking).
 
 A task is a small picklable dict; :func:`run_task` loads the mesh (cached per worker
-process), validates the request with the service's models and calls the service's
+process), validates the request with the API's models and calls the API's
 domain function, so an object gets exactly the answer the HTTP service gives. It never
 raises for bad input or solver trouble: it returns ``{"ok": False, field, reason,
 message}``, and the run records it.
@@ -24,12 +24,14 @@ from functools import lru_cache
 import numpy as np
 from pydantic import ValidationError
 
-from graspq.meshes.gripper import quaternion_xyzw
-from graspq.meshes.loading import DEFAULT_MAX_FACES, LoadedMesh, MeshError, load_mesh
-
 from graspq.api import domain
 from graspq.api import schemas as S
+from graspq.api.fields import schema_error
+from graspq.api.pipeline import pose_rotation
+from graspq.errors import GraspQError, NotFound
+from graspq.meshes.gripper import quaternion_xyzw
 from graspq.meshes.identity import mesh_id_for
+from graspq.meshes.loading import DEFAULT_MAX_FACES, LoadedMesh, MeshError, load_mesh
 
 ROBUST_COLUMNS = {"robust_epsilon": "mean_epsilon", "robust_lower": "lower_epsilon",
                   "robust_std_epsilon": "std_epsilon",
@@ -51,15 +53,14 @@ def chunk_seed(seed: int, chunk: int) -> int:
 
 
 class LocalMeshes:
-    """The mesh-store interface the domain functions use (``get(mesh_id)``), over one
-    mesh loaded from a file."""
+    """A :class:`~graspq.api.mesh_source.MeshSource` over one mesh loaded from a file."""
 
     def __init__(self, mesh_id: str, lm: LoadedMesh):
         self.mesh_id, self.lm = mesh_id, lm
 
     def get(self, mesh_id: str) -> LoadedMesh:
         if mesh_id != self.mesh_id:  # pragma: no cover - the task builds both
-            raise KeyError(mesh_id)
+            raise NotFound("mesh_id", "not_found", f"no mesh with id {mesh_id}", mesh_id=mesh_id)
         return self.lm
 
 
@@ -135,7 +136,7 @@ def _synthesize_with_epsilon(req: S.SynthesizeRequest, store: LocalMeshes) -> di
 def _grasp_geometry(g: S.RankContacts | S.RankPose, i: int) -> dict:
     if isinstance(g, S.RankContacts):
         return {"positions": [c.position for c in g.contacts], "normals": [c.normal for c in g.contacts]}
-    R = domain._rotation(g, i)
+    R = pose_rotation(g, f"grasps[{i}]")
     T = np.eye(4)
     T[:3, :3], T[:3, 3] = R, g.position
     q = g.quaternion_xyzw if g.quaternion_xyzw is not None else np.reshape(quaternion_xyzw(R), 4).tolist()
@@ -203,12 +204,12 @@ def run_task(task: dict) -> dict:
             seed = chunk_seed(body.get("seed", 0), task["chunk"])
             req = S.RankRequest.model_validate({**body, "seed": seed})  # body: this chunk's grasps
             rows = rank_rows(req, store, task["metrics"], task["start"])
-    except domain.DomainError as exc:
+    except GraspQError as exc:
         return _failure(_global_index(exc.field, task.get("start", 0)), exc.reason, exc.message,
                         phase="compute")
     except ValidationError as exc:  # pragma: no cover - the manifest validated the same body
-        e = exc.errors()[0]
-        return _failure(".".join(map(str, e["loc"])), e["type"], e["msg"], phase="compute")
+        e = schema_error(exc.errors()[0])
+        return _failure(e.field, e.reason, e.message, phase="compute")
     except Exception as exc:  # a solver or geometry error: recorded, the run goes on
         tb = traceback.format_exception_only(type(exc), exc)[-1].strip()
         return _failure("object", type(exc).__name__, tb, phase="compute")
@@ -229,5 +230,5 @@ def run_synthesis(spec) -> tuple[bool, dict]:
     req = S.SynthesizeRequest.model_validate({**spec.request, "mesh_id": store.mesh_id})
     try:
         return True, {"mesh_id": store.mesh_id, **domain.synthesize(req, store)}
-    except domain.DomainError as exc:
+    except GraspQError as exc:
         return False, _failure(exc.field, exc.reason, exc.message, phase="compute")

@@ -34,7 +34,7 @@ from graspq.meshes.loading import FORMATS
 from graspq.meshes.ranking import ROBUST
 
 from graspq.api import schemas as S
-from graspq.service.errors import loc_to_field  # TODO(arch)
+from graspq.api.fields import schema_error
 
 #: A syntactically valid mesh id used only to validate a line (the real one is the hash
 #: of the mesh file, computed where the mesh is loaded).
@@ -136,15 +136,9 @@ def _pydantic_failure(line: int, oid: str | None, exc: ValidationError, prefix: 
     count = {m: sum(member(x) == m for x in errors) for m in map(member, errors)}
     e = min(errors, key=lambda x: (count[member(x)], x.get("type") == "missing"))
     loc = tuple(p for p in e.get("loc", ()) if not (isinstance(p, str) and p[:1].isupper()))
-    fld, _ = loc_to_field(("body",) + loc)
-    msg = e.get("msg", "invalid")
-    if msg.startswith("Value error, "):
-        msg = msg[len("Value error, "):]
-        sub, sep, rest = msg.partition(": ")
-        if sep and sub.replace("_", "").replace(".", "").isalnum() and fld == "body":
-            fld, msg = sub, rest
-    fld = prefix + ("" if fld == "body" else ("." if prefix else "") + fld)
-    return LineFailure(line, oid, fld or "line", e.get("type", "invalid"), msg)
+    f = schema_error({**e, "loc": ("body",) + loc})
+    fld = prefix + ("" if f.field == "body" else ("." if prefix else "") + f.field)
+    return LineFailure(line, oid, fld or "line", f.reason, f.message)
 
 
 def parse_line(obj, line: int, base: Path, chunk_size: int = DEFAULT_CHUNK) -> ObjectSpec | LineFailure:

@@ -5,7 +5,7 @@
         mesh = c.upload_mesh("../shared/meshes/ycb_banana.obj")
         q = c.quality(contacts, mesh_id=mesh["mesh_id"], metrics=["epsilon_l1"])
 
-Errors come back as :class:`GraspQError` carrying the problem+json document.
+Errors come back as :class:`APIError` carrying the problem+json document.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ class ContactDict(TypedDict, total=False):
     tangent: Vector
 
 
-class GraspQError(Exception):
+class APIError(Exception):
     """A 4xx/5xx answer. ``problem`` is the RFC 9457 document (type, title, status,
     detail, errors: [{field, reason, message}])."""
 
@@ -45,7 +45,7 @@ def _check(r: httpx.Response) -> httpx.Response:
             problem = r.json()
         except ValueError:
             problem = {"status": r.status_code, "detail": r.text}
-        raise GraspQError(r.status_code, problem)
+        raise APIError(r.status_code, problem)
     return r
 
 

@@ -14,7 +14,6 @@ import json
 import sys
 from importlib.metadata import PackageNotFoundError, version
 
-from graspq.api.analyze import AnalyzeError, analyze
 
 
 def _version() -> str:
@@ -22,6 +21,39 @@ def _version() -> str:
         return version("graspq")
     except PackageNotFoundError:  # running from a source tree
         return "0+unknown"
+
+
+def _report(path: str, indent: int) -> int:
+    """``graspq analyze``: the grasp JSON at ``path`` (``-``: stdin), validated as the
+    HTTP schemas validate, and its report on stdout. Exit 2 on unreadable or bad input."""
+    from pydantic import ValidationError
+
+    from graspq.api.domain_report import analysis_report
+    from graspq.api.fields import schema_errors
+    from graspq.api.schemas_report import ReportRequest
+    from graspq.errors import GraspQError
+
+    try:
+        text = sys.stdin.read() if path == "-" else open(path, encoding="utf-8").read()
+    except OSError as exc:
+        print(f"graspq: cannot read {path}: {exc.strerror}", file=sys.stderr)
+        return 2
+    try:
+        request = json.loads(text)
+    except json.JSONDecodeError as exc:
+        print(f"graspq: {path} is not valid JSON: {exc}", file=sys.stderr)
+        return 2
+    try:
+        report = analysis_report(ReportRequest.model_validate(request))
+    except ValidationError as exc:
+        for e in schema_errors(exc.errors()):
+            print(f"graspq: invalid grasp: {e.field}: {e.message}", file=sys.stderr)
+        return 2
+    except GraspQError as exc:
+        print(f"graspq: invalid grasp: {exc.field}: {exc.message}", file=sys.stderr)
+        return 2
+    print(json.dumps(report, indent=indent or None, allow_nan=False))
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -59,23 +91,7 @@ def main(argv: list[str] | None = None) -> int:
         return serve(args.host, args.port, args.workers, args.data_dir)
 
     if args.command == "analyze":
-        try:
-            text = sys.stdin.read() if args.file == "-" else open(args.file, encoding="utf-8").read()
-        except OSError as exc:
-            print(f"graspq: cannot read {args.file}: {exc.strerror}", file=sys.stderr)
-            return 2
-        try:
-            request = json.loads(text)
-        except json.JSONDecodeError as exc:
-            print(f"graspq: {args.file} is not valid JSON: {exc}", file=sys.stderr)
-            return 2
-        try:
-            report = analyze(request)
-        except AnalyzeError as exc:
-            print(f"graspq: invalid grasp: {exc}", file=sys.stderr)
-            return 2
-        print(json.dumps(report, indent=args.indent or None, allow_nan=False))
-        return 0
+        return _report(args.file, args.indent)
     return 2
 
 

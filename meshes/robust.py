@@ -24,6 +24,7 @@ import numpy as np
 import trimesh
 
 from graspq import solvers
+from graspq.errors import InvalidInput
 
 
 DISTRIBUTIONS = ("gaussian", "uniform")
@@ -48,15 +49,14 @@ class Perturbation:
 
     def __post_init__(self):
         if self.distribution not in DISTRIBUTIONS:
-            raise ValueError(f"robust.distribution must be one of {DISTRIBUTIONS}")
+            raise InvalidInput("distribution", "unknown", f"must be one of {', '.join(DISTRIBUTIONS)}")
         if not (isinstance(self.samples, int) and 1 <= self.samples <= 1000):
-            raise ValueError("robust.samples must be an integer from 1 to 1000")
+            raise InvalidInput("samples", "out_of_range", "must be an integer from 1 to 1000", samples=self.samples)
         for name in ("position_sigma", "normal_sigma", "friction_sigma"):
-            v = getattr(self, name)
-            if not (np.isfinite(v) and v >= 0):
-                raise ValueError(f"robust.{name} must be a non-negative number")
+            if not (np.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
+                raise InvalidInput(name, "out_of_range", "must be a non-negative number")
         if not 0 <= self.percentile <= 100:
-            raise ValueError("robust.percentile must be within [0, 100]")
+            raise InvalidInput("percentile", "out_of_range", "must be within [0, 100]")
 
 
 @dataclass

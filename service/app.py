@@ -12,10 +12,9 @@ from importlib.resources import files
 from fastapi import FastAPI
 from fastapi.staticfiles import StaticFiles
 
-from .access import AccessLogMiddleware
-from .errors import BodyLimitMiddleware, document_problems, install_handlers
+from .errors import document_problems, install_handlers
+from .middleware import AccessLogMiddleware, BodyLimitMiddleware, ContentEncodingMiddleware, LoadShedMiddleware
 from .routers import analysis, grasps, hand, meshes, ops, plots, viewer
-from .limits import ContentEncodingMiddleware, LoadShedMiddleware
 from .runtime import Metrics, Runtime
 from .security import add_security
 from .settings import Settings

@@ -1,8 +1,11 @@
-"""Errors as application/problem+json (RFC 9457), strict JSON parsing, the body limit.
+"""Errors as application/problem+json (RFC 9457) and strict JSON parsing.
 
 Every problem has ``type``, ``title``, ``status``, ``detail`` and an ``errors`` list,
 one entry per failing input: ``{"field": "contacts[0].normal", "in": "body",
-"reason": "...", "message": "..."}``.
+"reason": "...", "message": "..."}``. A :class:`~graspq.errors.GraspQError` from any
+layer becomes a problem in one place (:func:`graspq_problem`): its status from its
+class, its entry from its field, reason, message and details.
+:class:`ProblemError` is only for what HTTP itself refuses (limits, body, auth, load).
 """
 
 from __future__ import annotations
@@ -10,7 +13,6 @@ from __future__ import annotations
 import json
 import logging
 import math
-import re
 from typing import Any, Callable
 
 from fastapi import HTTPException, Request
@@ -19,7 +21,9 @@ from fastapi.responses import JSONResponse, Response
 from fastapi.routing import APIRoute
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from .store import StoreError
+from graspq.api.fields import loc_to_field, schema_error
+from graspq.errors import GraspQError, MeshError, NotFound, Unavailable
+from graspq.meshes.loading import MeshError as LoadingMeshError
 
 PROBLEM = "application/problem+json"
 TYPE_BASE = "https://graspq.dev/problems/"
@@ -55,19 +59,14 @@ def problem_response(status: int, kind: str, title: str, detail: str,
     return JSONResponse(body, status_code=status, media_type=PROBLEM, headers=headers)
 
 
-def loc_to_field(loc) -> tuple[str, str]:
-    """("body", "contacts", 0, "normal") -> ("contacts[0].normal", "body")."""
-    loc = list(loc)
-    where = str(loc.pop(0)) if loc and loc[0] in ("body", "query", "path", "header") else "body"
-    out = ""
-    for part in loc:
-        if isinstance(part, int):
-            out += f"[{part}]"
-        elif str(part).startswith(("function-", "tagged-union")):
-            continue
-        else:
-            out += ("." if out else "") + str(part)
-    return out or where, where
+async def send_problem(send, status: int, kind: str, title: str, detail: str, errors: list[dict],
+                       headers: list[tuple[bytes, bytes]] = (), **extra) -> None:
+    """Send a whole problem+json response on a raw ASGI ``send`` (for middleware)."""
+    body = problem_response(status, kind, title, detail, errors, **extra).body
+    await send({"type": "http.response.start", "status": status,
+                "headers": [(b"content-type", PROBLEM.encode()),
+                            (b"content-length", str(len(body)).encode()), *headers]})
+    await send({"type": "http.response.body", "body": body})
 
 
 # ----------------------------------------------------------------------- strict JSON
@@ -139,9 +138,6 @@ class StrictJSONRoute(APIRoute):
 
 # --------------------------------------------------------------------------- handlers
 
-_NAMED = re.compile(r"^Value error, ([A-Za-z_][\w\[\].]*): (.*)$", re.S)
-
-
 def _validation_errors(exc: RequestValidationError) -> tuple[int, str, str, list[dict]]:
     errors, malformed = [], None
     for e in exc.errors():
@@ -150,18 +146,49 @@ def _validation_errors(exc: RequestValidationError) -> tuple[int, str, str, list
             malformed = f"malformed JSON at character {pos}: {e.get('ctx', {}).get('error', '')}"
             errors.append(field_error("body", "malformed_json", malformed))
             continue
-        field, where = loc_to_field(e.get("loc", ()))
-        msg = e.get("msg", "invalid")
-        m = _NAMED.match(msg)
-        if m:  # a model validator naming the field: "Value error, max_normal_force: required ..."
-            sub, msg = m.group(1), m.group(2)
-            field = sub if field in ("body", where) else f"{field}.{sub}"
-        elif msg.startswith("Value error, "):
-            msg = msg[len("Value error, "):]
-        errors.append(field_error(field, e.get("type", "invalid"), msg, where))
+        f = schema_error(e)
+        errors.append(field_error(f.field, f.reason, f.message, f.where))
     if malformed:
         return 400, "malformed-json", malformed, errors
     return 422, "validation-error", "; ".join(f"{x['field']}: {x['message']}" for x in errors[:5]), errors
+
+
+#: mesh load options are query parameters of the upload
+_QUERY_FIELDS = ("format", "units", "scale")
+
+
+def _kind(e: GraspQError) -> str:
+    """The problem type of an error (the last part of its ``type`` URI)."""
+    if isinstance(e, MeshError):
+        return "mesh-" + e.reason.replace("_", "-")
+    if isinstance(e, NotFound):
+        return "unknown-mesh" if e.field == "mesh_id" else "not-found"
+    if isinstance(e, Unavailable):
+        return "store-full" if e.status == 507 else "store-unavailable"
+    return "invalid-input"
+
+
+def _where(e: GraspQError) -> str:
+    if isinstance(e, Unavailable):
+        return "server"
+    return "query" if isinstance(e, MeshError) and e.field in _QUERY_FIELDS else "body"
+
+
+def graspq_problem(e: GraspQError) -> JSONResponse:
+    """The problem document of an error raised by any layer below HTTP."""
+    entry = field_error(e.field, e.reason, e.message, _where(e))
+    details = {k: v for k, v in e.details.items() if isinstance(v, (int, float, str, bool))}
+    if details:
+        entry["details"] = details
+    headers = {"Retry-After": "30"} if e.status == 503 else None
+    return problem_response(e.status, _kind(e), _TITLES.get(e.status, "Error"), str(e), [entry], headers=headers)
+
+
+def as_graspq_error(e: Exception) -> GraspQError:
+    """meshes.loading's own MeshError (same fields) as the hierarchy's MeshError."""
+    if isinstance(e, GraspQError):
+        return e
+    return MeshError(e.field, e.reason, e.message, **e.details)
 
 
 def install_handlers(app, on_unhandled: Callable[[], None] | None = None,
@@ -183,19 +210,16 @@ def install_handlers(app, on_unhandled: Callable[[], None] | None = None,
                                 [field_error(where, kind.replace("-", "_"), str(exc.detail), where)],
                                 headers=getattr(exc, "headers", None))
 
-    @app.exception_handler(StoreError)
-    async def _store(request: Request, exc: StoreError):
-        log.error("store failure: %s (%s)", exc, exc.reason)
-        if on_store_error is not None:
-            on_store_error(exc.reason)
-        if exc.full:
-            return problem_response(507, "store-full", _TITLES[507],
-                                    f"the data directory is full ({exc})",
-                                    [field_error("data_dir", "full", "no space left for meshes", "server")])
-        return problem_response(503, "store-unavailable", _TITLES[503],
-                                f"the data directory cannot be used ({exc})",
-                                [field_error("data_dir", exc.reason, "the mesh store cannot be written or read",
-                                             "server")], headers={"Retry-After": "30"})
+    async def _graspq(request: Request, exc: Exception):
+        e = as_graspq_error(exc)
+        if isinstance(e, Unavailable):
+            log.error("store failure: %s (%s)", e, e.reason)
+            if on_store_error is not None:
+                on_store_error(e.reason)
+        return graspq_problem(e)
+
+    app.add_exception_handler(GraspQError, _graspq)
+    app.add_exception_handler(LoadingMeshError, _graspq)
 
     @app.exception_handler(Exception)
     async def _unhandled(request: Request, exc: Exception):
@@ -204,72 +228,6 @@ def install_handlers(app, on_unhandled: Callable[[], None] | None = None,
             on_unhandled()
         return problem_response(500, "internal-error", _TITLES[500],
                                 "an unexpected error occurred; it has been logged")
-
-
-# ------------------------------------------------------------------------ body limit
-
-def replay_body(body: bytes, receive: Callable):
-    """An ASGI ``receive`` that hands the application ``body`` (already read) in one
-    message, then defers to the real ``receive`` (for the disconnect)."""
-    sent = False
-
-    async def replay():
-        nonlocal sent
-        if not sent:
-            sent = True
-            return {"type": "http.request", "body": body, "more_body": False}
-        return await receive()
-
-    return replay
-
-
-class BodyLimitMiddleware:
-    """Reads the body up to ``limit`` bytes before the application sees it: a declared
-    Content-Length above the limit, or more bytes than the limit, answers 413 without
-    reading further or parsing anything."""
-
-    def __init__(self, app, limit: int):
-        self.app = app
-        self.limit = limit
-
-    async def _reject(self, send, received: int | None) -> None:
-        resp = problem_response(
-            413, "body-too-large", _TITLES[413],
-            f"the request body is larger than the limit of {self.limit} bytes",
-            [field_error("body", "too_large", f"more than {self.limit} bytes")],
-            limit_bytes=self.limit)
-        await send({"type": "http.response.start", "status": 413,
-                    "headers": [(b"content-type", PROBLEM.encode()),
-                                (b"content-length", str(len(resp.body)).encode()),
-                                (b"connection", b"close")]})
-        await send({"type": "http.response.body", "body": resp.body})
-
-    async def __call__(self, scope, receive, send):
-        if scope["type"] != "http" or scope["method"] in ("GET", "HEAD", "DELETE", "OPTIONS"):
-            return await self.app(scope, receive, send)
-        for name, value in scope.get("headers", []):
-            if name == b"content-length":
-                try:
-                    declared = int(value)
-                except ValueError:
-                    declared = 0
-                if declared > self.limit:
-                    return await self._reject(send, None)
-        chunks, total = [], 0
-        while True:
-            message = await receive()
-            if message["type"] == "http.disconnect":
-                return
-            chunk = message.get("body", b"")
-            total += len(chunk)
-            if total > self.limit:
-                return await self._reject(send, total)
-            chunks.append(chunk)
-            if not message.get("more_body", False):
-                break
-        body = b"".join(chunks)
-        scope.setdefault("state", {})["body_bytes"] = total
-        return await self.app(scope, replay_body(body, receive), send)
 
 
 # ------------------------------------------------------------- OpenAPI: problem bodies

@@ -11,12 +11,9 @@ from typing import Any, Callable
 from fastapi import Request
 from prometheus_client import CollectorRegistry, Counter, Gauge, Histogram
 
-from graspq.meshes.loading import MeshError
-
-from graspq.api.domain import DomainError
 from .errors import ProblemError, field_error
 from .settings import Settings
-from .store import MeshStore, UnknownMesh
+from .store import MeshStore
 
 
 @dataclass
@@ -50,7 +47,8 @@ class Runtime:
     started: float = field(default_factory=time.time)
 
     async def run(self, fn: Callable[..., Any], *args: Any) -> Any:
-        """Run fn(*args) in the thread pool under the time limit, mapping domain errors."""
+        """Run fn(*args) in the thread pool under the time limit (503 past it). What fn
+        raises propagates: errors.py answers GraspQErrors as problem documents."""
         self.metrics.in_flight.inc()
         task = self.pool.submit(fn, *args)
         try:
@@ -64,20 +62,6 @@ class Runtime:
                                f"{self.settings.time_limit_s:g} s time limit",
                                [field_error("body", "time_limit", "reduce the request's size")],
                                headers={"Retry-After": str(self.settings.retry_after_s)}) from None
-        except UnknownMesh as exc:
-            raise ProblemError(404, "unknown-mesh", f"no mesh with id {exc.mesh_id}",
-                               [field_error("mesh_id", "not_found", "no such mesh (upload it with POST /v1/meshes)")]) from None
-        except MeshError as exc:
-            where = "query" if exc.field in ("format", "units", "scale") else "body"
-            status = 415 if exc.reason == "unsupported_format" else (
-                413 if exc.reason == "too_many_faces" else 422)
-            raise ProblemError(status, "mesh-" + exc.reason.replace("_", "-"), str(exc),
-                               [{**field_error(exc.field, exc.reason, exc.message, where),
-                                 "details": {k: v for k, v in exc.details.items()
-                                             if isinstance(v, (int, float, str, bool))}}]) from None
-        except DomainError as exc:
-            raise ProblemError(exc.status, "invalid-input", str(exc),
-                               [field_error(exc.field, exc.reason, exc.message)]) from None
         finally:
             self.metrics.in_flight.dec()
 

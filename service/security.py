@@ -18,8 +18,7 @@ from __future__ import annotations
 import hashlib
 import hmac
 
-from .errors import field_error
-from .limits import send_problem
+from .errors import field_error, send_problem
 
 OPEN_PATHS = frozenset({"/healthz", "/readyz", "/docs", "/openapi.json", "/viewer"})
 # the docs page's and the viewer's static assets (the viewer's API calls send the key)

@@ -8,7 +8,8 @@ path is built from them, so no request can reach outside the data directory.
 
 While a file is written its temporary file holds an exclusive ``flock``; on start-up,
 temporary files whose lock can be taken (their writer died, e.g. by SIGKILL) are
-removed. A data directory that cannot be written raises :class:`StoreError`: ``full``
+removed. A data directory that cannot be written raises :class:`~graspq.errors.Unavailable`
+(:func:`store_error`): ``full``
 (ENOSPC, EDQUOT, EFBIG, SQLite "disk is full": 507) or not (read-only, permissions, a
 broken directory: 503).
 """
@@ -28,30 +29,33 @@ import time
 from collections import OrderedDict
 from pathlib import Path
 
+from graspq.errors import NotFound, Unavailable
 from graspq.meshes.identity import MESH_ID_PATTERN, mesh_id_for
 from graspq.meshes.loading import LoadedMesh, load_mesh
 
 _MESH_ID = re.compile(MESH_ID_PATTERN)
 
 
-class UnknownMesh(KeyError):
+class UnknownMesh(NotFound):
+    """No mesh with this id in the store (404)."""
+
     def __init__(self, mesh_id: str):
-        super().__init__(mesh_id)
+        super().__init__("mesh_id", "not_found", f"no mesh with id {mesh_id}", mesh_id=mesh_id)
         self.mesh_id = mesh_id
 
+    def __reduce__(self):
+        return (UnknownMesh, (self.mesh_id,))
 
-class StoreError(Exception):
-    """The data directory failed: ``full`` (no space or quota: 507) or not (503)."""
 
-    def __init__(self, op: str, cause: BaseException):
-        self.op, self.cause = op, cause
-        no = getattr(cause, "errno", None)
-        text = str(cause).lower()
-        self.full = no in _FULL_ERRNOS or "disk is full" in text or "database or disk is full" in text
-        self.reason = "full" if self.full else (
-            "read_only" if no in (errno.EROFS, errno.EACCES, errno.EPERM) or "readonly" in text
-            else "unavailable")
-        super().__init__(f"{op}: {os.strerror(no) if no else cause}")
+def store_error(op: str, cause: BaseException) -> Unavailable:
+    """The data directory failed while doing ``op``: ``full`` (no space or quota: 507),
+    ``read_only`` or ``unavailable`` (503)."""
+    no = getattr(cause, "errno", None)
+    sqlite_code = (getattr(cause, "sqlite_errorcode", None) or 0) & 0xFF  # primary code of an extended one
+    full = no in _FULL_ERRNOS or sqlite_code == sqlite3.SQLITE_FULL
+    read_only = no in (errno.EROFS, errno.EACCES, errno.EPERM) or sqlite_code == sqlite3.SQLITE_READONLY
+    reason = "full" if full else "read_only" if read_only else "unavailable"
+    return Unavailable("data_dir", reason, f"{op}: {os.strerror(no) if no else cause}", op=op)
 
 
 _FULL_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EFBIG}
@@ -153,7 +157,7 @@ class MeshStore:
                     (mesh_id, time.time(), filename, fmt, units, float(scale), len(data),
                      json.dumps(summary)))
         except (OSError, sqlite3.Error) as exc:
-            raise StoreError("writing the mesh", exc) from None
+            raise store_error("writing the mesh", exc) from None
         self._cache_put(mesh_id, lm)
         return self.record(mesh_id), True
 
@@ -169,7 +173,7 @@ class MeshStore:
             with self._lock:
                 row = self._db.execute("SELECT * FROM meshes WHERE mesh_id = ?", (mesh_id,)).fetchone()
         except sqlite3.Error as exc:
-            raise StoreError("reading the mesh index", exc) from None
+            raise store_error("reading the mesh index", exc) from None
         return None if row is None else self._row(row)
 
     def list(self, offset: int = 0, limit: int = 50) -> tuple[list[dict], int]:
@@ -180,7 +184,7 @@ class MeshStore:
                 rows = self._db.execute("SELECT * FROM meshes ORDER BY created, mesh_id LIMIT ? OFFSET ?",
                                         (limit, offset)).fetchall()
         except sqlite3.Error as exc:
-            raise StoreError("reading the mesh index", exc) from None
+            raise store_error("reading the mesh index", exc) from None
         return [self._row(r) for r in rows], total
 
     def get(self, mesh_id: str) -> LoadedMesh:
@@ -196,7 +200,7 @@ class MeshStore:
         try:
             data = self._path(mesh_id, rec["format"]).read_bytes()
         except OSError as exc:
-            raise StoreError("reading the mesh file", exc) from None
+            raise store_error("reading the mesh file", exc) from None
         lm = load_mesh(data, format=rec["format"], units=rec["units"], scale=rec["scale"],
                        max_faces=max(self.max_faces, rec["faces"]))
         self._cache_put(mesh_id, lm)
@@ -212,7 +216,7 @@ class MeshStore:
                 self._cache.pop(mesh_id, None)
             self._path(mesh_id, rec["format"]).unlink(missing_ok=True)
         except (OSError, sqlite3.Error) as exc:
-            raise StoreError("deleting the mesh", exc) from None
+            raise store_error("deleting the mesh", exc) from None
         return True
 
     def ready(self) -> bool:

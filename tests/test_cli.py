@@ -24,15 +24,23 @@ def test_analyze_example(capsys):
     assert sum(f[2] for f in forces["object_frame"]) == pytest.approx(9.81, rel=1e-6)
 
 
+# the command line validates with the HTTP schemas: the same field and message as a problem document
 @pytest.mark.parametrize("body,message", [
     ("{not json", "not valid JSON"),
-    ('{"contacts": []}', "contacts: must be a non-empty list"),
-    ('{"contacts": [{"position": [0, 0, 1]}]}', "contacts[0].normal: required"),
-    ('{"contacts": [{"position": [0, 0, 1], "normal": [0, 0, 0]}]}', "not a unit vector"),
-    ('{"contacts": [{"position": [0, 0, "x"], "normal": [0, 0, 1]}]}', "contacts[0].position"),
-    ('{"contacts": [{"position": [0, 0, 1], "normal": [0, 0, 1], "model": "glue"}]}', "unknown contact model"),
-    ('{"contacts": [{"position": [0, 0, 1], "normal": [0, 0, 1]}], "friction": -1}', "non-negative"),
-    ('{"contacts": [{"position": [0, 0, 1], "normal": [0, 0, 1]}], "cone_edges": 1}', "cone_edges"),
+    ('{"contacts": []}', "invalid grasp: contacts: List should have at least 1 item"),
+    ('{"contacts": [{"position": [0, 0, 1]}]}', "invalid grasp: contacts[0].normal: Field required"),
+    ('{"contacts": [{"position": [0, 0, 1], "normal": [0, 0, 0]}]}',
+     "invalid grasp: contacts[0].normal: normal is the zero vector; it must be a unit vector"),
+    ('{"contacts": [{"position": [0, 0, "x"], "normal": [0, 0, 1]}]}', "invalid grasp: contacts[0].position[2]: "),
+    ('{"contacts": [{"position": [0, 0, 1], "normal": [0, 0, 1], "model": "glue"}]}',
+     "invalid grasp: contacts[0].model: Input should be 'frictionless', 'hard' or 'soft'"),
+    ('{"contacts": [{"position": [0, 0, 1], "normal": [0, 0, 1]}], "friction": -1}',
+     "invalid grasp: friction: Input should be greater than or equal to 0"),
+    ('{"contacts": [{"position": [0, 0, 1], "normal": [0, 0, 1]}], "cone_edges": 1}', "invalid grasp: cone_edges: "),
+    ('{"contacts": [{"position": [0, 0, 1], "normal": [0, 0, 1]}, {"position": [0, 0, 1], "normal": [0, 0, -1]}]}',
+     "invalid grasp: contacts[1]: coincides with contacts[0]"),
+    ('{"contacts": [{"position": [0, 0, 1], "normal": [0, 0, 1]}], "external_wrenches": [[0, 0, 1]]}',
+     "invalid grasp: external_wrenches[0]: must have 6 numbers"),
 ])
 def test_analyze_refuses_bad_input_with_the_field(tmp_path, capsys, body, message):
     path = tmp_path / "grasp.json"

@@ -10,7 +10,7 @@ import pytest
 from openapi_spec_validator import validate
 
 from _service_server import CUBE, MESHES, http, server  # noqa: F401
-from graspq.client import AsyncGraspQClient, GraspQClient, GraspQError
+from graspq.client import APIError, AsyncGraspQClient, GraspQClient
 
 
 def test_health_ready_metrics(http):
@@ -74,10 +74,10 @@ def test_sync_and_async_client(server):
         assert mesh["mesh_id"] in {m["mesh_id"] for m in c.list_meshes(limit=500)["items"]}
         try:
             c.quality([dict(CUBE[0], normal=[0, 0, 0])])
-        except GraspQError as exc:
+        except APIError as exc:
             assert exc.status == 422 and exc.problem["errors"][0]["field"] == "contacts[0].normal"
         else:
-            raise AssertionError("expected a GraspQError")
+            raise AssertionError("expected an APIError")
         c.delete_mesh(mesh["mesh_id"])
 
     async def run():

@@ -9,7 +9,8 @@ from fastapi.responses import StreamingResponse
 
 from graspq.api import domain
 from graspq.api import schemas as S
-from ..errors import ProblemError, StrictJSONRoute, field_error
+from ..errors import StrictJSONRoute
+from ..limits import check_batch, check_synthesis
 from ..runtime import Runtime, runtime
 
 router = APIRouter(prefix="/v1/grasps", tags=["grasps"], route_class=StrictJSONRoute)
@@ -19,12 +20,7 @@ NDJSON = "application/x-ndjson"
 @router.post("/synthesize", response_model=S.SynthesizeResponse, response_model_exclude_none=True,
              summary="Synthesize grasps on a mesh, ranked best first")
 async def synthesize(req: S.SynthesizeRequest, rt: Runtime = Depends(runtime)):
-    if req.count > rt.settings.max_synthesis:
-        raise ProblemError(422, "too-many-grasps", "count above the limit",
-                           [field_error("count", "too_many", f"at most {rt.settings.max_synthesis}")])
-    if req.robust is not None and req.robust.samples > rt.settings.max_robust_samples:
-        raise ProblemError(422, "too-many-samples", "robust.samples above the limit",
-                           [field_error("robust.samples", "too_many", f"at most {rt.settings.max_robust_samples}")])
+    check_synthesis(req, rt.settings)
     return await rt.run(domain.synthesize, req, rt.store)
 
 
@@ -34,13 +30,7 @@ async def synthesize(req: S.SynthesizeRequest, rt: Runtime = Depends(runtime)):
                               "description": "Sorted results (JSON, or one RankedGrasp per line as NDJSON)."},
                         413: {"description": "More grasps than the limit: use the `graspq rank` command."}})
 async def rank(req: S.RankRequest, request: Request, rt: Runtime = Depends(runtime)):
-    limit = rt.settings.max_batch
-    if len(req.grasps) > limit:
-        raise ProblemError(413, "batch-too-large",
-                           f"{len(req.grasps)} grasps, more than the limit of {limit}; rank larger "
-                           "batches offline with the `graspq rank` command",
-                           [field_error("grasps", "too_many", f"at most {limit} grasps per request")],
-                           limit=limit, see="graspq rank")
+    check_batch(req, rt.settings)
     result = await rt.run(domain.rank, req, rt.store)
     if NDJSON in request.headers.get("accept", ""):
         def lines():

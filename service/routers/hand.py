@@ -7,8 +7,8 @@ from fastapi import APIRouter, Depends
 from graspq.api import domain_hand
 from graspq.api import schemas_hand as SH
 from ..errors import StrictJSONRoute
+from ..limits import check_contacts
 from ..runtime import Runtime, runtime
-from .analysis import check_contacts
 
 router = APIRouter(prefix="/v1/hand", tags=["hands"], route_class=StrictJSONRoute)
 
@@ -16,5 +16,5 @@ router = APIRouter(prefix="/v1/hand", tags=["hands"], route_class=StrictJSONRout
 @router.post("/analyze", response_model=SH.HandAnalyzeResponse, response_model_exclude_none=True,
              summary="Hand Jacobian, manipulability, internal motions, structural forces, torques, stiffness")
 async def analyze(req: SH.HandAnalyzeRequest, rt: Runtime = Depends(runtime)):
-    check_contacts(req, rt)
-    return await rt.run(domain_hand.analyze_hand, req, rt.store)
+    check_contacts(req, rt.settings)
+    return await rt.run(domain_hand.hand_analysis, req, rt.store)

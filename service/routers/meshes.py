@@ -6,7 +6,7 @@ from typing import Literal
 
 from fastapi import APIRouter, Depends, Path, Query, Request, Response
 
-from graspq.api import domain, domain_viewer
+from graspq.api import domain_viewer
 from ..errors import ProblemError, StrictJSONRoute, field_error
 from ..runtime import Runtime, runtime
 from graspq.api.schemas import MeshPage, MeshSummary
@@ -74,7 +74,7 @@ async def upload(request: Request, response: Response,
     if not data:
         raise ProblemError(422, "mesh-empty", "the body is empty",
                            [field_error("data", "empty", "the mesh data is empty")])
-    rec, created = await rt.run(domain.upload_mesh, rt.store, data, format, units, scale, filename)
+    rec, created = await rt.run(rt.store.put, data, format, units, scale, filename)
     if not created:
         response.status_code = 200
     response.headers["Location"] = f"/v1/meshes/{rec['mesh_id']}"

@@ -6,10 +6,10 @@ from fastapi import APIRouter, Depends, Query
 from fastapi.responses import Response
 
 from graspq.api import domain_plots
-from ..errors import StrictJSONRoute
-from ..runtime import Runtime, runtime
 from graspq.api.schemas_viewer import PlotRequest
-from .analysis import check_contacts
+from ..errors import StrictJSONRoute
+from ..limits import check_contacts
+from ..runtime import Runtime, runtime
 
 router = APIRouter(prefix="/v1/grasps", tags=["grasps"], route_class=StrictJSONRoute)
 
@@ -31,6 +31,6 @@ async def plot(req: PlotRequest,
                width: int = Query(800, ge=MIN_SIDE, le=MAX_SIDE, description="Image width, pixels."),
                height: int = Query(400, ge=MIN_SIDE // 2, le=MAX_SIDE, description="Image height, pixels."),
                rt: Runtime = Depends(runtime)):
-    check_contacts(req, rt)
+    check_contacts(req, rt.settings)
     png = await rt.run(domain_plots.wrench_space_plot, req, rt.store, width, height)
     return Response(png, media_type="image/png")

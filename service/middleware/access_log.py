@@ -12,7 +12,7 @@ import logging
 import time
 import uuid
 
-from .runtime import Metrics
+from ..runtime import Metrics
 
 
 class AccessLogMiddleware:

@@ -1,0 +1,20 @@
+"""The one input pipeline: validated request models in, the core's objects out.
+
+Every front end (the HTTP operations of :mod:`graspq.api.domain`, the command line's
+report, the batch jobs) turns a request into a :class:`~graspq.solvers.Grasp`, a rigid
+body, motion states, rotations, fingers, a perturbation or a gripper here, straight
+from the pydantic model. What only the math can reject is raised as a
+:class:`~graspq.errors.GraspQError` named by the request's own field
+(``contacts[2].normal``, ``robust.samples``), whichever core argument it reached.
+"""
+
+from .core_fields import request_fields
+from .grasp import GraspInput, coincident_pair, grasp_input
+from .hand import build_fingers, hand_jacobian, rigid_motion
+from .loads import environment_contacts, external_wrenches, motion_states, rigid_body
+from .poses import pose_rotation, rotation
+from .synthesis import gripper, perturbation, rank_candidates
+
+__all__ = ["GraspInput", "build_fingers", "coincident_pair", "environment_contacts", "external_wrenches",
+           "grasp_input", "gripper", "hand_jacobian", "motion_states", "perturbation", "pose_rotation",
+           "rank_candidates", "request_fields", "rigid_body", "rigid_motion", "rotation"]
