@@ -332,7 +332,7 @@ class FingerSpec(Strict):
         if self.joints is not None:
             if self.joint_angles is not None and len(self.joint_angles) != len(self.joints):
                 raise InvalidInput("joint_angles", "invalid", f"must have one value per joint ({len(self.joints)}), "
-                                 f"got {len(self.joint_angles)}")
+                                   f"got {len(self.joint_angles)}")
             if self.tip is not None and any(len(r) != 4 for r in self.tip):
                 raise InvalidInput("tip", "invalid", "must be a 4x4 matrix")
         else:
@@ -437,7 +437,7 @@ class ForcesRequest(GraspRequest):
                 raise InvalidInput("max_acceleration", "required", "needs body and motion or trajectory")
             if self.max_acceleration.max_normal_force is None and self.max_normal_force is None:
                 raise InvalidInput("max_acceleration.max_normal_force", "required", "required (or the request's "
-                                 "max_normal_force)")
+                                   "max_normal_force)")
         return self
 
 

@@ -68,7 +68,7 @@ class ObjectCurvatureSpec(Strict):
         given = [k for k in ("radius", "principal", "form", "mesh") if getattr(self, k) not in (None, False)]
         if len(given) != 1:
             raise InvalidInput("radius", "conflict", "give exactly one of radius, principal, form and mesh: true"
-                             + (f" (got {', '.join(given)})" if given else ""))
+                               + (f" (got {', '.join(given)})" if given else ""))
         if self.radius is not None and not RADIUS_MIN <= abs(self.radius) <= OBJECT_RADIUS_MAX:
             raise InvalidInput("radius", "invalid", f"must be between {RADIUS_MIN:g} and {OBJECT_RADIUS_MAX:g} m in absolute value")
         if self.form is not None:
@@ -115,12 +115,12 @@ class RollingStiffnessSpec(Strict):
         radii = r if isinstance(r, list) else [r]
         if not radii or any(not RADIUS_MIN <= x <= FINGERTIP_RADIUS_MAX for x in radii):
             raise InvalidInput("fingertip_radius", "invalid", f"must be between {RADIUS_MIN:g} and {FINGERTIP_RADIUS_MAX:g} m "
-                             "(one number, or a non-empty list)")
+                               "(one number, or a non-empty list)")
         if (self.object_radius is None) == (self.object_curvature is None):
             raise InvalidInput("object_radius", "conflict", "give exactly one of object_radius and object_curvature")
         if self.object_radius is not None and not RADIUS_MIN <= abs(self.object_radius) <= OBJECT_RADIUS_MAX:
             raise InvalidInput("object_radius", "invalid", f"must be between {RADIUS_MIN:g} and {OBJECT_RADIUS_MAX:g} m "
-                             "in absolute value")
+                               "in absolute value")
         if self.curvature_radius is not None:
             if not 0 < self.curvature_radius <= 1e3:
                 raise InvalidInput("curvature_radius", "invalid", "must be positive and at most 1e3 m")
@@ -180,14 +180,14 @@ class StiffnessSpec(Strict):
             if isinstance(v, list) and v and isinstance(v[0], list):  # a full matrix
                 if any(len(row) != len(v) for row in v):
                     raise InvalidInput(name, "invalid", f"a matrix must be square (n rows of n numbers), got rows of "
-                                     f"lengths {sorted({len(row) for row in v})} for {len(v)} rows")
+                                       f"lengths {sorted({len(row) for row in v})} for {len(v)} rows")
                 if any(abs(x) > 1e12 for row in v for x in row):
-                    raise InvalidInput(name, "invalid", f"matrix entries must be at most 1e12 in absolute value")
+                    raise InvalidInput(name, "invalid", "matrix entries must be at most 1e12 in absolute value")
                 continue  # size, symmetry and positive definiteness: domain_hand (it knows n_c, n_q)
             values = [] if v is None else (v if isinstance(v, list) else [v])
             if any(not 0 < x <= 1e12 for x in values) or (isinstance(v, list) and not v):
-                raise InvalidInput(name, "invalid", f"stiffnesses must be positive and at most 1e12 (a non-empty list, "
-                                 "one number or a square matrix)")
+                raise InvalidInput(name, "invalid", "stiffnesses must be positive and at most 1e12 (a non-empty list, "
+                                   "one number or a square matrix)")
         return self
 
 

@@ -1,5 +1,5 @@
 """The ``graspq rank`` and ``graspq synthesize`` subcommands (argument parsing and
-output; the work is in :mod:`service.batch.pipeline` and :mod:`service.batch.jobs`).
+output; the work is in :mod:`graspq.batch.pipeline` and :mod:`graspq.batch.jobs`).
 
 Exit status: 0 success, 1 some object failed (``rank``), 2 bad input or usage.
 """

@@ -219,7 +219,7 @@ def run_task(task: dict) -> dict:
 
 def run_synthesis(spec) -> tuple[bool, dict]:
     """``graspq synthesize``: the answer of ``POST /v1/grasps/synthesize`` for one
-    :class:`~service.batch.manifest.ObjectSpec` (with the mesh id the service would give
+    :class:`~graspq.batch.manifest.ObjectSpec` (with the mesh id the service would give
     the file), or ``(False, failure)``."""
     task = {"mesh": spec.mesh, "format": spec.format, "units": spec.units, "scale": spec.scale}
     try:
