@@ -1,9 +1,11 @@
 """The ``graspq`` command line.
 
-``graspq analyze [FILE]`` reads one grasp as JSON (a file, or standard input) and
-prints its closure tests, quality measures and, when external wrenches are given,
-the optimal contact forces. ``graspq serve`` runs the HTTP service; ``graspq rank``
-ranks grasps for a whole manifest of objects (see :mod:`service.batch`) and
+``graspq analyze [FILE]`` reads one grasp as JSON (a file, or standard input),
+validates it with the HTTP schemas and prints its closure tests, quality measures and,
+when external wrenches are given, the optimal contact forces
+(:func:`graspq.api.domain_report.analysis_report`). ``graspq serve`` runs the HTTP
+service; ``graspq rank`` ranks grasps for a whole manifest of objects (see
+:mod:`graspq.batch`) and
 ``graspq synthesize`` synthesizes grasps on one mesh.
 """
 

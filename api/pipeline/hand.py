@@ -21,7 +21,7 @@ JACOBIAN_MAX = 1e6  # m/s per unit joint rate: larger entries mean a mis-scaled 
 def rigid_motion(rows, field: str) -> np.ndarray:
     """A 4x4 rigid motion [[R, p], [0, 0, 0, 1]] with R a proper rotation.
 
-    >>> rigid_motion([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0.05], [0, 0, 0, 1]], "tip")[2, 3]
+    >>> float(rigid_motion([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0.05], [0, 0, 0, 1]], "tip")[2, 3])
     0.05
     """
     g = square(rows, field, (4,), "must be a 4x4 matrix")
