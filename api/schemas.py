@@ -16,6 +16,7 @@ from typing import Annotated, Literal, Union
 
 from pydantic import BaseModel, Field, field_validator, model_validator
 
+from graspq.errors import InvalidInput
 from graspq.limits import DEFAULTS, LIMITS
 from graspq.meshes.metrics import METRICS, names, needs_robust
 
@@ -211,32 +212,32 @@ class ForcesRequest(GraspRequest):
     @model_validator(mode="after")
     def _torque_limits(self):
         if (self.hand is None) != (self.joint_torque_limits is None):
-            raise ValueError("joint_torque_limits: give both hand and joint_torque_limits, or neither")
+            raise InvalidInput("joint_torque_limits", "conflict", "give both hand and joint_torque_limits, or neither")
         if self.joint_torque_limits is not None and any(not 0 < x <= 1e9 for x in self.joint_torque_limits):
-            raise ValueError("joint_torque_limits: every limit must be positive and at most 1e9 (N m, N)")
+            raise InvalidInput("joint_torque_limits", "invalid", "every limit must be positive and at most 1e9 (N m, N)")
         return self
 
     @model_validator(mode="after")
     def _wrench_dims(self):
         if self.objective == "max_margin" and self.max_normal_force is None:
-            raise ValueError("max_normal_force: required with objective max_margin")
+            raise InvalidInput("max_normal_force", "required", "required with objective max_margin")
         given = [n for n in ("external_wrenches", "motion", "trajectory") if getattr(self, n) is not None]
         if len(given) != 1:
-            raise ValueError(f"{given[-1] if given else 'external_wrenches'}: give exactly one of "
-                             f"external_wrenches, motion or trajectory (got {len(given)})")
+            raise InvalidInput(given[-1] if given else "external_wrenches", "conflict",
+                               f"give exactly one of external_wrenches, motion or trajectory (got {len(given)})")
         if given[0] != "external_wrenches" and self.body is None:
-            raise ValueError(f"body: required with {given[0]} (mass or density)")
+            raise InvalidInput("body", "required", f"required with {given[0]} (mass or density)")
         if self.body is not None:  # checked here: errors of a model named "body" would lose their path
             if (self.body.mass is None) == (self.body.density is None):
-                raise ValueError("body.mass: give exactly one of mass or density")
+                raise InvalidInput("body.mass", "conflict", "give exactly one of mass or density")
             if self.body.inertia is not None and any(len(r) != 3 for r in self.body.inertia):
-                raise ValueError("body.inertia: must be 3x3")
+                raise InvalidInput("body.inertia", "invalid", "must be 3x3")
         if self.max_acceleration is not None:
             if given[0] == "external_wrenches":
-                raise ValueError("max_acceleration: needs body and motion or trajectory")
+                raise InvalidInput("max_acceleration", "required", "needs body and motion or trajectory")
             if self.max_acceleration.max_normal_force is None and self.max_normal_force is None:
-                raise ValueError("max_acceleration.max_normal_force: required (or the request's "
-                                 "max_normal_force)")
+                raise InvalidInput("max_acceleration.max_normal_force", "required", "required (or the request's "
+                                   "max_normal_force)")
         return self
 
 
@@ -442,7 +443,7 @@ class SynthesizeRequest(Strict):
     @model_validator(mode="after")
     def _robust(self):
         if needs_robust(self.metric) and self.robust is None:
-            raise ValueError(f"robust: required with metric {self.metric}")
+            raise InvalidInput("robust", "required", f"required with metric {self.metric}")
         return self
 
 

@@ -96,6 +96,12 @@ def unit_of(module: str) -> str:
     return max((u for u in ALLOWED if module == u or module.startswith(u + ".")), key=len)
 
 
+def test_every_package_folder_is_installed():
+    """Each folder with an __init__.py is in pyproject's package list (else the wheel lacks it)."""
+    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    assert PACKAGES == listed, f"not listed: {sorted(PACKAGES - listed)}; listed, no folder: {sorted(listed - PACKAGES)}"
+
+
 def test_every_module_belongs_to_a_layer():
     assert len(MODULES) > 50
     for m in MODULES:
