@@ -20,7 +20,7 @@ every grasp. Objectives:
 (sum of squared forces, torsion counted as tau_n / rho), and ``closure`` (max_margin
 with w = 0 and f_max = 1: the force-closure margin).
 
-Two optional extensions (issue 9, docs/dynamics.md):
+Two optional extensions (docs/dynamics.md):
 
     environment      G f + J_f^T sigma = -w, sigma >= 0   (frictionless constraint surfaces,
                      variables after s; not bounded by f_max, not in the objective)
@@ -30,9 +30,12 @@ Two optional extensions (issue 9, docs/dynamics.md):
 
 from __future__ import annotations
 
+from dataclasses import dataclass, replace
+from typing import Callable
+
 import numpy as np
 
-from .contacts import ContactModel
+from .contacts import ContactModel, Grasp
 from .grasp_map import ForceLayout
 from .program import ConvexProgram
 
@@ -173,3 +176,41 @@ def structure_program(layout: ForceLayout, D: int, objective: str, has_f_max: bo
                           load_rate=np.ones(D) if objective == "max_load" else None,
                           joint_torques=np.ones((n_joints, layout.size)) if n_joints else None,
                           torque_limits=np.ones(n_joints) if n_joints else None)
+
+
+@dataclass(frozen=True)
+class ForceProblem:
+    """One contact-force program to solve, whatever the backend: grasp ``g`` of a batch
+    (its grasp map ``G`` (D, n_f) and force ``layout``), one scaled external wrench ``w``
+    (D,), the objective, cones and optional extensions of :func:`forces_program`; and for
+    a persistent solver the structure ``key`` with a function building its
+    :func:`structure_program`. Fast backends solve :meth:`program`; the cvxpy reference
+    writes the same problem from the fields.
+    """
+
+    grasp: Grasp
+    g: int
+    G: np.ndarray
+    layout: ForceLayout
+    w: np.ndarray
+    objective: str
+    f_max: np.ndarray | None = None
+    cone: str = "exact"
+    m: int = 8
+    env: np.ndarray | None = None
+    load_rate: np.ndarray | None = None
+    joint_torques: np.ndarray | None = None
+    torque_limits: np.ndarray | None = None
+    key: tuple | None = None
+    structure: Callable[[], ConvexProgram] | None = None
+
+    def program(self) -> ConvexProgram:
+        gr, g = self.grasp, self.g
+        return forces_program(self.G, self.layout, gr.friction[g], gr.torsion[g], float(gr.torque_scale[g]),
+                              self.w, self.objective, self.f_max, self.cone, self.m, env=self.env,
+                              load_rate=self.load_rate, joint_torques=self.joint_torques,
+                              torque_limits=self.torque_limits)
+
+    def with_objective(self, objective: str) -> "ForceProblem":
+        """The same constraints under another objective (no persistent structure)."""
+        return replace(self, objective=objective, key=None, structure=None)

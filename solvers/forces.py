@@ -23,18 +23,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .backends.clarabel_backend import solve_clarabel
-from .backends.highs_backend import solve_highs
-from .backends.qpsolvers_backend import solve_qpsolvers
-from .cones import cone_support_min
+from . import dispatch
+from .backends.highs_backend import INF, solve_lp
+from .cones import cone_support_min, primitive_wrenches
 from .constraints import allowed_motions, constraint_jacobian, split_wrench
 from .contacts import ContactModel, Grasp
-from .force_programs import CONES, OBJECTIVES, forces_program, structure_program
+from .force_programs import CONES, OBJECTIVES, ForceProblem, structure_program
 from .grasp_map import force_layout, grasp_map, null_space_basis, svd_rank
 from .program import Solution
 from .screws import torque_scaling
 
-FORCE_BACKENDS = ("auto", "clarabel", "highs", "qpsolvers", "cvxpy")
+FORCE_BACKENDS = dispatch.backends("optimal_forces")
 
 
 @dataclass
@@ -87,20 +86,6 @@ class ForceResult:
     position_controlled: np.ndarray | None = None
     joint_torques: np.ndarray | None = None
     torque_limit: TorqueLimitReport | None = None
-
-
-def _pick_backend(backend: str, cone: str, objective: str) -> str:
-    if backend not in FORCE_BACKENDS:
-        raise ValueError(f"unknown backend {backend!r}; expected one of {FORCE_BACKENDS}")
-    if backend != "auto":
-        if cone == "exact" and backend in ("highs", "qpsolvers"):
-            raise ValueError(f"backend {backend!r} cannot solve exact (second-order) cones")
-        if backend == "highs" and objective == "min_norm":
-            raise ValueError("backend 'highs' solves linear objectives only; use qpsolvers for min_norm")
-        return backend
-    if cone == "exact":
-        return "clarabel"
-    return "qpsolvers" if objective == "min_norm" else "highs"
 
 
 def normal_force_bounds(grasp: Grasp, max_normal_force) -> np.ndarray:
@@ -162,7 +147,8 @@ def optimal_forces(grasp: Grasp, wrenches, objective: str = "min_normal_sum",
         raise ValueError(f"external wrenches must have {D} entries each, got shape {W.shape}")
     if not np.isfinite(W).all():
         raise ValueError("external wrenches must be finite")
-    chosen = _pick_backend(backend, cone, objective)
+    chosen = dispatch.choose("optimal_forces", backend, cones=cone == "exact", quadratic=objective == "min_norm")
+    solve = dispatch.solver("optimal_forces", f"qpsolvers:{qp_solver}" if chosen == "qpsolvers" else chosen)
     env_points, env_normals = _environment(environment, grasp.dim)
     n_env = 0 if env_points is None else len(env_points)
 
@@ -191,32 +177,13 @@ def optimal_forces(grasp: Grasp, wrenches, objective: str = "min_normal_sum",
         per_grasp = []
         for w in W:
             ws = w * scale
-            if chosen == "cvxpy":
-                from .reference import optimal_forces_cvxpy
-                sol = optimal_forces_cvxpy(grasp, g, ws, objective, max_normal_force, cone, m, env=env,
-                                           **torques)
-            else:
-                prog = forces_program(G, layout, grasp.friction[g], grasp.torsion[g],
-                                      float(grasp.torque_scale[g]), ws, objective,
-                                      max_normal_force, cone, m, env=env, **torques)
-                if chosen == "clarabel":
-                    sol = solve_clarabel(prog, key, structure, time_limit)
-                elif chosen == "highs":
-                    sol = solve_highs(prog, time_limit)
-                else:
-                    sol = solve_qpsolvers(prog, qp_solver)
-                    if sol.status == "numerical_failure" and sol.x is None:
-                        feas = forces_program(G, layout, grasp.friction[g], grasp.torsion[g],
-                                              float(grasp.torque_scale[g]), ws, "min_normal_sum",
-                                              max_normal_force, cone, m, env=env, **torques)
-                        if solve_highs(feas, time_limit).status == "infeasible":
-                            sol = Solution("infeasible", None, None, np.inf, sol.solve_ms,
-                                           "infeasible (confirmed by HiGHS)")
+            problem = ForceProblem(grasp, g, G, layout, ws, objective, max_normal_force, cone, m, env=env,
+                                   key=key, structure=structure, **torques)
+            sol = solve(problem, time_limit)
             res = _finish(grasp, g, G, pinv, N, layout, ws, scale, sol, chosen,
                           max_normal_force, cone, m, objective, J_f=J_f)
             if Jt is not None:
-                _add_torques(res, grasp, g, G, layout, ws, Jt, tau_max, max_normal_force, cone, m,
-                             chosen, env, time_limit)
+                _add_torques(res, problem, chosen, time_limit)
             per_grasp.append(res)
         out.append(per_grasp)
     if grasp.single:
@@ -312,9 +279,6 @@ def _pyramid_certificate(grasp, g, ws, cone, m, J_f=None):
     """For pyramid cones, G f = -w is infeasible exactly when -w is outside the cone
     spanned by the primitive wrenches W. LP (HiGHS): maximise d . w over d in [-1, 1]^D
     with d . w_j >= 0 for every column; a positive optimum is the certificate."""
-    from .backends.highs_backend import INF, solve_lp
-    from .cones import primitive_wrenches
-
     W = primitive_wrenches(grasp.select(g), m, cone)[0]
     if J_f is not None:  # the environment's wrenches join the cone
         W = np.concatenate([W, J_f.T], axis=1)
@@ -383,22 +347,16 @@ def _torque_limits(hand_jacobian, torque_limits, grasp: Grasp, n_f: int):
     return Jt, tau
 
 
-def _add_torques(res: ForceResult, grasp, g, G, layout, ws, Jt, tau_max, f_max, cone, m, backend,
-                 env, time_limit) -> None:
+def _add_torques(res: ForceResult, problem: ForceProblem, backend: str, time_limit: float) -> None:
     """tau = J_h^T f for an optimal result; the :class:`TorqueLimitReport` of an infeasible one."""
+    Jt, tau_max, layout = problem.joint_torques, problem.torque_limits, problem.layout
     if res.contact_forces is not None:
         res.joint_torques = Jt @ res.contact_forces
         return
     if res.status != "infeasible":
         return
-    if backend == "cvxpy" and env is None:
-        from .reference import torque_scaling_cvxpy
-        sol = torque_scaling_cvxpy(grasp, g, ws, Jt, tau_max, f_max, cone, m)
-    else:
-        prog = forces_program(G, layout, grasp.friction[g], grasp.torsion[g],
-                              float(grasp.torque_scale[g]), ws, "torque_scaling", f_max, cone, m,
-                              env=env, joint_torques=Jt, torque_limits=tau_max)
-        sol = solve_clarabel(prog, time_limit=time_limit)
+    scaling = dispatch.solver("torque_scaling", "cvxpy" if backend == "cvxpy" else "clarabel")
+    sol = scaling(problem.with_objective("torque_scaling"), time_limit)
     if sol.status == "infeasible":
         res.torque_limit = TorqueLimitReport("contacts", float("inf"), None, None, None, None)
         return

@@ -22,16 +22,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .backends.clarabel_backend import solve_clarabel
-from .backends.highs_backend import solve_highs
+from . import dispatch
 from .constraints import constraint_jacobian
 from .contacts import Grasp
-from .force_programs import CONES, forces_program, structure_program
+from .force_programs import CONES, ForceProblem, structure_program
 from .forces import _environment, _torque_limits, normal_force_bounds
 from .grasp_map import force_layout, grasp_map
 from .screws import torque_scaling
 
-LOAD_BACKENDS = ("auto", "clarabel", "highs", "cvxpy")
+LOAD_BACKENDS = dispatch.backends("max_load")
 
 
 @dataclass
@@ -76,12 +75,10 @@ def max_load(grasp: Grasp, w0, w1, max_normal_force, cone: str = "exact", m: int
     """
     if not grasp.single:
         raise ValueError("max_load takes one grasp")
-    if backend not in LOAD_BACKENDS:
-        raise ValueError(f"unknown backend {backend!r}; expected one of {LOAD_BACKENDS}")
     if cone not in CONES:
         raise ValueError(f"unknown cone {cone!r}; expected one of {CONES}")
-    if cone == "exact" and backend == "highs":
-        raise ValueError("backend 'highs' cannot solve exact (second-order) cones")
+    chosen = dispatch.choose("max_load", backend, cones=cone == "exact")
+    solve = dispatch.solver("max_load", chosen)
     if cone != "exact" and not (isinstance(m, (int, np.integer)) and m >= 3):
         raise ValueError(f"cone_edges must be an integer of at least 3, got {m!r}")
     if max_normal_force is None:
@@ -97,7 +94,6 @@ def max_load(grasp: Grasp, w0, w1, max_normal_force, cone: str = "exact", m: int
     if not (np.isfinite(W0).all() and np.isfinite(W1).all()):
         raise ValueError("w0 and w1 must be finite")
     W0, W1 = np.broadcast_arrays(W0, W1)
-    chosen = backend if backend != "auto" else ("clarabel" if cone == "exact" else "highs")
 
     env_points, env_normals = _environment(environment, grasp.dim)
     n_env = 0 if env_points is None else len(env_points)
@@ -115,14 +111,9 @@ def max_load(grasp: Grasp, w0, w1, max_normal_force, cone: str = "exact", m: int
     out = []
     for a, b in zip(W0, W1):
         ws0, ws1 = a * scale, b * scale
-        if chosen == "cvxpy":
-            from .reference import max_load_cvxpy
-            sol = max_load_cvxpy(grasp, 0, ws0, ws1, f_max, cone, m, env=env, **torques)
-        else:
-            prog = forces_program(G, layout, grasp.friction[0], grasp.torsion[0], rho, ws0, "max_load",
-                                  f_max, cone, m, env=env, load_rate=ws1, **torques)
-            sol = (solve_clarabel(prog, key, structure, time_limit) if chosen == "clarabel"
-                   else solve_highs(prog, time_limit))
+        problem = ForceProblem(grasp, 0, G, layout, ws0, "max_load", f_max, cone, m, env=env, load_rate=ws1,
+                               key=key, structure=structure, **torques)
+        sol = solve(problem, time_limit)
         out.append(_finish(G, layout, ws0, ws1, scale, J_f, sol, chosen))
     return out[0] if one else out
 

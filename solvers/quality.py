@@ -31,7 +31,8 @@ from math import gamma as gamma_fn, pi
 import numpy as np
 
 from .backends.clarabel_backend import solve_clarabel
-from .closure import CLOSURE_TOL, positive_span_lp, separating_direction
+from .closure_fast import positive_span_lp, separating_direction
+from .closure_result import CLOSURE_TOL
 from .cones import primitive_wrenches
 from .contacts import Grasp
 from .grasp_map import numerical_rank

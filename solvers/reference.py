@@ -2,9 +2,10 @@
 
 These are slower than the fast paths (cvxpy rebuilds and canonicalises each problem)
 and exist to be read and to check the fast paths against; callers may also select
-them with ``backend="cvxpy"``. They share nothing with the fast paths but the grasp
-map and the primitive wrenches, and solve LPs with an interior-point method where
-the fast path uses simplex.
+them with ``backend="cvxpy"`` (:mod:`solvers.dispatch`). They share nothing with the
+fast paths but the grasp map, the primitive wrenches and the closure result with its
+certificates (:mod:`solvers.closure_result`), and solve LPs with an interior-point
+method where the fast path uses simplex. Every program is solved by :func:`solve`.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import time
 import cvxpy as cp
 import numpy as np
 
+from .closure_result import blank_closure, closure_result, cone_certificate, cone_span
 from .cones import frictionless_wrenches, primitive_wrenches
 from .contacts import ContactModel, Grasp
 from .grasp_map import force_layout, grasp_map, left_null_vector, numerical_rank
@@ -26,16 +28,24 @@ _STATUS = {cp.OPTIMAL: "optimal", cp.OPTIMAL_INACCURATE: "optimal",
            cp.UNBOUNDED: "unbounded", cp.UNBOUNDED_INACCURATE: "unbounded"}
 
 
-def _solve(prob: cp.Problem) -> tuple[str, float, Solution | None]:
-    """Solve with the reference settings: (status, ms, None), or a numerical_failure
-    Solution when the solver raises (cvxpy's SolverError is an answer, not an error)."""
+def solve(prob: cp.Problem) -> tuple[str, float, str]:
+    """Solve with the reference settings and time it: ``(status, ms, detail)``.
+
+    ``status`` is GraspQ's (optimal, infeasible, unbounded, numerical_failure); a solver
+    that raises gives ``numerical_failure`` with its message as ``detail`` (cvxpy's
+    SolverError is an answer, not an error), otherwise ``detail`` is cvxpy's status.
+
+    >>> x = cp.Variable()
+    >>> status, ms, detail = solve(cp.Problem(cp.Minimize(x), [x >= 2]))
+    >>> status, round(float(x.value), 6), detail
+    ('optimal', 2.0, 'optimal')
+    """
     t0 = time.perf_counter()
     try:
         prob.solve(solver=SOLVER, **SOLVER_OPTIONS)
     except cp.error.SolverError as exc:
-        ms = (time.perf_counter() - t0) * 1e3
-        return "numerical_failure", ms, Solution("numerical_failure", None, None, np.nan, ms, str(exc))
-    return _STATUS.get(prob.status, "numerical_failure"), (time.perf_counter() - t0) * 1e3, None
+        return "numerical_failure", (time.perf_counter() - t0) * 1e3, str(exc)
+    return _STATUS.get(prob.status, "numerical_failure"), (time.perf_counter() - t0) * 1e3, prob.status
 
 
 def _cone_constraints(f, layout, mu, gamma, rho, s, cone: str, m: int):
@@ -103,41 +113,44 @@ def optimal_forces_cvxpy(grasp: Grasp, g: int, w: np.ndarray, objective: str,
     else:
         raise ValueError(f"unknown objective {objective!r}")
     prob = cp.Problem(goal, cons)
-    status, ms, failure = _solve(prob)
-    if failure is not None:
-        return failure
+    status, ms, detail = solve(prob)
+    if status == "numerical_failure":
+        return Solution(status, None, None, np.nan, ms, detail)
     if status != "optimal":
         y = None if equilibrium.dual_value is None else -np.asarray(equilibrium.dual_value)
-        return Solution(status, None, y, np.inf if status == "infeasible" else np.nan, ms, prob.status)
+        return Solution(status, None, y, np.inf if status == "infeasible" else np.nan, ms, detail)
     x = np.asarray(f.value)
     if margin:
         x = np.r_[x, float(s.value)]
     if sigma is not None:
         x = np.r_[x, np.asarray(sigma.value)]
-    return Solution("optimal", x, None, float(prob.value), ms, prob.status)
+    return Solution("optimal", x, None, float(prob.value), ms, detail)
 
 
 def torque_scaling_cvxpy(grasp: Grasp, g: int, w: np.ndarray, joint_torques: np.ndarray,
-                         torque_limits: np.ndarray, f_max=None, cone: str = "exact", m: int = 8) -> Solution:
-    """min t  s.t.  G f = -w,  f in the cones,  |J_h^T f| <= t tau_max  (x = [f, t])."""
+                         torque_limits: np.ndarray, f_max=None, cone: str = "exact", m: int = 8,
+                         env: np.ndarray | None = None) -> Solution:
+    """min t  s.t.  G f (+ J_f^T sigma) = -w,  f in the cones,  sigma >= 0,
+    |J_h^T f| <= t tau_max  (x = [f, t, sigma])."""
     G = grasp_map(grasp)
     G = G if G.ndim == 2 else G[g]
     layout = force_layout(grasp.models, grasp.dim)
     k = grasp.num_contacts
     f, t = cp.Variable(layout.size), cp.Variable()
-    cons = [G @ f == -w, cp.abs(joint_torques @ f) <= t * torque_limits] + _cone_constraints(
+    sigma = None if env is None else cp.Variable(env.shape[1], nonneg=True)
+    supplied = G @ f if sigma is None else G @ f + env @ sigma
+    cons = [supplied == -w, cp.abs(joint_torques @ f) <= t * torque_limits] + _cone_constraints(
         f, layout, grasp.friction[g], grasp.torsion[g], float(grasp.torque_scale[g]), 0.0, cone, m)
     if f_max is not None:
         cons.append(cp.hstack([f[layout.normal(i)] for i in range(k)]) <= np.broadcast_to(f_max, (k,)))
     prob = cp.Problem(cp.Minimize(t), cons)
-    t0 = time.perf_counter()
-    prob.solve(solver=SOLVER, **SOLVER_OPTIONS)
-    ms = (time.perf_counter() - t0) * 1e3
-    status = _STATUS.get(prob.status, "numerical_failure")
+    status, ms, detail = solve(prob)
     if status != "optimal":
-        return Solution(status, None, None, np.inf if status == "infeasible" else np.nan, ms, prob.status)
-    return Solution("optimal", np.r_[np.asarray(f.value), float(t.value)], None, float(t.value), ms,
-                    prob.status)
+        return Solution(status, None, None, np.inf if status == "infeasible" else np.nan, ms, detail)
+    x = np.r_[np.asarray(f.value), float(t.value)]
+    if sigma is not None:
+        x = np.r_[x, np.asarray(sigma.value)]
+    return Solution("optimal", x, None, float(t.value), ms, detail)
 
 
 def max_load_cvxpy(grasp: Grasp, g: int, w0: np.ndarray, w1: np.ndarray, f_max, cone: str = "exact",
@@ -162,26 +175,22 @@ def max_load_cvxpy(grasp: Grasp, g: int, w0: np.ndarray, w1: np.ndarray, f_max, 
     if joint_torques is not None:
         cons.append(cp.abs(joint_torques @ f) <= torque_limits)
     prob = cp.Problem(cp.Maximize(s), cons)
-    status, ms, failure = _solve(prob)
-    if failure is not None:
-        return failure
+    status, ms, detail = solve(prob)
     if status != "optimal":
-        return Solution(status, None, None, np.nan, ms, prob.status)
+        return Solution(status, None, None, np.nan, ms, detail)
     x = np.r_[np.asarray(f.value), float(s.value)]
     if sigma is not None:
         x = np.r_[x, np.asarray(sigma.value)]
-    return Solution("optimal", x, None, float(s.value), ms, prob.status)
+    return Solution("optimal", x, None, float(s.value), ms, detail)
 
 
 def force_closure_exact_cvxpy(grasp: Grasp, tol: float):
     """max s  s.t.  G f = 0,  f_i - s inside cone_i,  0 <= s,  f_n <= 1."""
-    from .closure import _blank, _cone_certificate, _result, cone_span
-
     G_all = grasp_map(grasp)
     G_all = G_all[None] if G_all.ndim == 2 else G_all
     N, D, _ = G_all.shape
     layout = force_layout(grasp.models, grasp.dim)
-    closed, margin, cert, status = _blank(N, D)
+    closed, margin, cert, status = blank_closure(N, D)
     rank = np.array([np.linalg.matrix_rank(cone_span(grasp, g, G_all[g])) for g in range(N)])
     for g in range(N):
         G = G_all[g]
@@ -194,61 +203,49 @@ def force_closure_exact_cvxpy(grasp: Grasp, tol: float):
         fn = cp.hstack([f[layout.normal(i)] for i in range(grasp.num_contacts)])
         cons = [internal, s >= 0, fn <= 1] + _cone_constraints(
             f, layout, grasp.friction[g], grasp.torsion[g], float(grasp.torque_scale[g]), s, "exact", 8)
-        prob = cp.Problem(cp.Maximize(s), cons)
-        prob.solve(solver=SOLVER, **SOLVER_OPTIONS)
-        status[g] = _STATUS.get(prob.status, "numerical_failure")
+        status[g], _, _ = solve(cp.Problem(cp.Maximize(s), cons))
         margin[g] = max(float(s.value), 0.0) if s.value is not None else np.nan
         closed[g] = margin[g] > tol
         if not closed[g] and internal.dual_value is not None:
-            d = _cone_certificate(grasp, g, G, np.asarray(internal.dual_value))
+            d = cone_certificate(grasp, g, G, np.asarray(internal.dual_value))
             if d is not None:
                 cert[g] = d
-    return _result(grasp, closed, margin, rank, cert, status)
+    return closure_result(grasp, closed, margin, rank, cert, status)
 
 
-def positive_span_cvxpy(W: np.ndarray) -> float:
-    """max t  s.t.  W lambda = 0,  lambda >= t >= 0,  sum lambda <= 1;  returns M t."""
+def positive_span_cvxpy(W: np.ndarray) -> tuple[float, str]:
+    """max t  s.t.  W lambda = 0,  lambda >= t >= 0,  sum lambda <= 1;  returns (M t, status)."""
     D, M = W.shape
     lam = cp.Variable(M)
     t = cp.Variable()
-    prob = cp.Problem(cp.Maximize(t), [W @ lam == 0, lam >= t, t >= 0, cp.sum(lam) <= 1])
-    prob.solve(solver=SOLVER, **SOLVER_OPTIONS)
-    return float(M * t.value)
+    status, _, _ = solve(cp.Problem(cp.Maximize(t), [W @ lam == 0, lam >= t, t >= 0, cp.sum(lam) <= 1]))
+    return (float(M * t.value) if t.value is not None else np.nan), status
 
 
-def _linear_closure_cvxpy(grasp: Grasp, W: np.ndarray, tol: float = 1e-7):
-    from .closure import _result
-
+def linear_closure_cvxpy(grasp: Grasp, W: np.ndarray, tol: float = 1e-7):
+    """Rank test, then the positive-span LP (interior point), on wrench sets (N, D, M)."""
     W = W[None] if W.ndim == 2 else W
     N, D, _ = W.shape
     rank = numerical_rank(W)
-    margin = np.array([positive_span_cvxpy(Wg) if r == D else 0.0 for Wg, r in zip(W, rank)])
+    closed, margin, cert, status = blank_closure(N, D)
+    for g in range(N):
+        if rank[g] == D:
+            margin[g], status[g] = positive_span_cvxpy(W[g])
     closed = (rank == D) & (margin > tol)
-    cert = np.full((N, D), np.nan)
-    return _result(grasp, closed, margin, rank, cert, np.array(["optimal"] * N, dtype=object))
+    return closure_result(grasp, closed, margin, rank, cert, status)
 
 
 def form_closure_cvxpy(grasp: Grasp):
-    return _linear_closure_cvxpy(grasp, frictionless_wrenches(grasp))
+    return linear_closure_cvxpy(grasp, frictionless_wrenches(grasp))
 
 
 def force_closure_linear_cvxpy(grasp: Grasp, m: int, pyramid: str):
-    return _linear_closure_cvxpy(grasp, primitive_wrenches(grasp, m, pyramid))
+    return linear_closure_cvxpy(grasp, primitive_wrenches(grasp, m, pyramid))
 
 
 def hull_distance_cvxpy(W: np.ndarray) -> float:
     """min ||W lambda||  s.t.  lambda >= 0,  sum lambda = 1."""
     lam = cp.Variable(W.shape[1])
     prob = cp.Problem(cp.Minimize(cp.norm(W @ lam)), [lam >= 0, cp.sum(lam) == 1])
-    prob.solve(solver=SOLVER, **SOLVER_OPTIONS)
-    return float(prob.value)
-
-
-def rebuilt_min_normal_force(G: np.ndarray, mu: np.ndarray, w: np.ndarray) -> float:
-    """The naive baseline: the min-normal-force SOCP for hard contacts, rebuilt per call."""
-    k = len(mu)
-    f = cp.Variable((k, 3))
-    cons = [G @ cp.vec(f, order="C") == -w] + [cp.SOC(mu[i] * f[i, 2], f[i, :2]) for i in range(k)]
-    prob = cp.Problem(cp.Minimize(cp.sum(f[:, 2])), cons)
-    prob.solve(solver=SOLVER, **SOLVER_OPTIONS)
-    return float(prob.value)
+    status, _, _ = solve(prob)
+    return float(prob.value) if status == "optimal" else np.nan

@@ -60,7 +60,7 @@ def test_highs_still_solves_after_another_library_started_highs():
     import scipy.sparse as sp
     from qpsolvers import solve_qp
 
-    from graspq.solvers.closure import positive_span_lp
+    from graspq.solvers.closure_fast import positive_span_lp
 
     solve_qp(sp.csc_matrix(np.eye(2)), np.zeros(2), sp.csc_matrix(np.array([[1.0, 1.0]])),
              np.array([1.0]), solver="highs")
