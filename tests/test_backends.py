@@ -4,8 +4,10 @@ import numpy as np
 import pytest
 
 import graspq.solvers.backends.qpsolvers_backend as qpb
-from graspq.solvers import make_grasp, optimal_forces
+from graspq.solvers import (dispatch, force_closure_exact, force_closure_linear, form_closure, make_grasp,
+                            optimal_forces)
 from graspq.solvers.backends import solve_clarabel, solve_highs, solve_qpsolvers
+from graspq.solvers.load_limit import max_load
 from graspq.solvers.program import ConvexProgram
 
 CUBE = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1.0]])
@@ -67,3 +69,66 @@ def test_highs_still_solves_after_another_library_started_highs():
     W = np.hstack([np.eye(3), -np.eye(3)])
     margin, _, status = positive_span_lp(W)
     assert status == "optimal" and margin > 0
+
+
+# ------------------------------------------------- every entry of the dispatch table
+
+SQUARE = make_grasp([[-1, 0.5], [1, -0.5], [0.5, -1], [-0.5, 1]], [[1, 0], [-1, 0], [0, 1], [0, -1]])
+HARD_CUBE = make_grasp(CUBE, -CUBE, friction=0.5)
+SOFT_PAIR = make_grasp([[0.05, 0, 0], [-0.05, 0, 0]], [[-1.0, 0, 0], [1.0, 0, 0]], friction=0.5,
+                       torsional_friction=0.01, model="soft", torque_scale=0.05)
+W_DOWN = [0.3, -0.2, -1.0, 0.05, 0.0, 0.02]
+
+
+def _cone(like: str) -> str:
+    return "exact" if like == "clarabel" else "inscribed"
+
+
+# problem -> (backend, like) -> the number ``backend`` answers on an instance that the
+# fast backend ``like`` can solve (exact cones for Clarabel, pyramids for HiGHS, a
+# quadratic objective for qpsolvers)
+CASES = {
+    "form_closure": lambda b, like: form_closure(SQUARE, backend=b).margin,
+    "force_closure_linear": lambda b, like: force_closure_linear(HARD_CUBE, backend=b).margin,
+    "force_closure_exact": lambda b, like: force_closure_exact(HARD_CUBE, backend=b).margin,
+    "optimal_forces": lambda b, like: optimal_forces(
+        HARD_CUBE, W_DOWN, backend=b, objective="min_norm" if like == "qpsolvers" else "min_normal_sum",
+        cone=_cone(like)).objective_value,
+    # tau = f with limits far too low: infeasible, and the report scales the limits
+    "torque_scaling": lambda b, like: optimal_forces(
+        HARD_CUBE, W_DOWN, backend="cvxpy" if b == "cvxpy" else "auto", hand_jacobian=np.eye(18),
+        torque_limits=np.full(18, 1e-3)).torque_limit.required_scaling,
+    "max_load": lambda b, like: max_load(SOFT_PAIR, [0, 0, -9.81, 0, 0, 0], [0, 0, -1.0, 0, 0, 0], 10.0,
+                                         backend=b, cone=_cone(like)).value,
+}
+
+
+def _registered():
+    return [(p, b) for p, table in dispatch.SOLVERS.items() for b in table]
+
+
+def test_every_problem_of_the_dispatch_table_has_a_case():
+    assert set(CASES) == set(dispatch.SOLVERS)
+
+
+@pytest.mark.parametrize("problem,backend", _registered(), ids=lambda x: str(x))
+def test_every_registered_backend_agrees_with_the_reference(problem, backend):
+    """Each (problem, backend) of the table solves its case and agrees with the other
+    side: a fast backend with the cvxpy reference on its instance, the cvxpy entry with
+    the first fast backend on that one's instance."""
+    like = backend if backend != "cvxpy" else next(b for b in dispatch.SOLVERS[problem] if b != "cvxpy")
+    got = float(CASES[problem](backend, like))
+    ref = float(CASES[problem]("cvxpy" if backend != "cvxpy" else like, like))
+    assert np.isfinite(got) and got > 0
+    assert got == pytest.approx(ref, rel=1e-5, abs=1e-7)
+
+
+def test_unknown_backends_are_refused_by_name():
+    for problem in dispatch.SOLVERS:
+        with pytest.raises(ValueError, match="unknown backend 'nope'") as info:
+            dispatch.solver(problem, "nope")
+        assert info.value.field == "backend" and info.value.reason == "unknown_backend"
+    with pytest.raises(ValueError, match="cannot solve exact"):
+        optimal_forces(HARD_CUBE, W_DOWN, backend="highs")
+    with pytest.raises(ValueError, match="unknown backend 'qpsolvers:osqp'"):
+        max_load(SOFT_PAIR, np.zeros(6), [0, 0, -1.0, 0, 0, 0], 10.0, backend="qpsolvers:osqp")
