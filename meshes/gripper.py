@@ -25,6 +25,7 @@ import numpy as np
 import trimesh
 
 from graspq.solvers.kinematics import rigid
+from graspq.solvers.rotations import quaternion_from_matrix
 
 
 @dataclass(frozen=True)
@@ -90,28 +91,8 @@ def pose_matrix(center: np.ndarray, axis: np.ndarray, approach: np.ndarray) -> n
     return rigid(grasp_frame(axis, approach), center)
 
 
-def quaternion_xyzw(R: np.ndarray) -> np.ndarray:
-    """Unit quaternions (x, y, z, w), w >= 0, of rotation matrices (..., 3, 3)."""
-    R = np.asarray(R, float)
-    m = R.reshape(-1, 3, 3)
-    q = np.empty((len(m), 4))
-    for i, r in enumerate(m):
-        t = np.trace(r)
-        if t > 0:
-            s = 2.0 * np.sqrt(t + 1.0)
-            q[i] = [(r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s, s / 4]
-        else:
-            j = int(np.argmax(np.diag(r)))
-            k, l = (j + 1) % 3, (j + 2) % 3
-            s = 2.0 * np.sqrt(1.0 + r[j, j] - r[k, k] - r[l, l])
-            v = np.zeros(4)
-            v[j] = s / 4
-            v[k] = (r[k, j] + r[j, k]) / s
-            v[l] = (r[l, j] + r[j, l]) / s
-            v[3] = (r[l, k] - r[k, l]) / s
-            q[i] = v
-    q *= np.where(q[:, 3:] < 0, -1.0, 1.0)
-    return q.reshape(R.shape[:-2] + (4,))
+# batch/jobs.py and the tests name the conversion after its output
+quaternion_xyzw = quaternion_from_matrix
 
 
 class CollisionChecker:

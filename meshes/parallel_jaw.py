@@ -14,9 +14,11 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
-from graspq import solvers
 
-from .gripper import CollisionChecker, ParallelJawGripper, pose_matrix, quaternion_xyzw
+from graspq.solvers.contacts import tangent_basis
+from graspq.solvers.rotations import quaternion_from_matrix
+
+from .gripper import CollisionChecker, ParallelJawGripper, pose_matrix
 
 
 @dataclass
@@ -36,7 +38,7 @@ class JawGrasps:
         return pose_matrix(self.center, self.axis, self.approach)
 
     def quaternions(self) -> np.ndarray:
-        return quaternion_xyzw(self.poses()[:, :3, :3])
+        return quaternion_from_matrix(self.poses()[:, :3, :3])
 
     def take(self, index) -> "JawGrasps":
         return JawGrasps(self.center[index], self.axis[index], self.opening[index], self.approach[index])
@@ -92,21 +94,12 @@ def jaw_contacts(mesh: trimesh.Trimesh, grasps: JawGrasps) -> JawContacts:
     return JawContacts(positions, normals, found)
 
 
-def jaw_grasp_batch(contacts: JawContacts, friction: float, gripper: ParallelJawGripper,
-                    center, torque_scale: float) -> solvers.Grasp:
-    """The soft-finger solvers.Grasp of the grasps whose contacts were found."""
-    p = contacts.positions[contacts.found]
-    n = contacts.normals[contacts.found]
-    return solvers.make_grasp(p, n, friction=friction, model="soft",
-                              torsional_friction=float(gripper.torsional_friction(friction)),
-                              center=center, torque_scale=torque_scale)
-
-
-def _perpendicular(axis: np.ndarray) -> np.ndarray:
-    """A deterministic unit vector perpendicular to each axis (rows)."""
-    helper = np.eye(3)[np.argmin(np.abs(axis), axis=1)]
-    v = np.cross(axis, helper)
-    return v / np.linalg.norm(v, axis=1, keepdims=True)
+def _ring_basis(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors (rows) spanning the plane perpendicular to each axis: (t2, -t1) of
+    the axis's contact-frame tangent basis, the ring of directions around the axis
+    starting at t2 and turning towards -t1."""
+    T = tangent_basis(axis)
+    return T[..., 1], -T[..., 0]
 
 
 def antipodal_lines(mesh: trimesh.Trimesh, gripper: ParallelJawGripper, friction: float = 0.5,
@@ -132,8 +125,7 @@ def antipodal_lines(mesh: trimesh.Trimesh, gripper: ParallelJawGripper, friction
         return empty
     n_in = -mesh.face_normals[face]
     half_angle = np.arctan(friction)
-    perp = _perpendicular(n_in)
-    perp2 = np.cross(n_in, perp)
+    perp, perp2 = _ring_basis(n_in)
     dirs = [n_in]
     tilt = np.tan(half_angle / 2)
     for j in range(cone_rays):
@@ -166,8 +158,7 @@ def antipodal_lines(mesh: trimesh.Trimesh, gripper: ParallelJawGripper, friction
 
 def with_approaches(lines: JawGrasps, approaches: int = 8) -> JawGrasps:
     """Each line with ``approaches`` approach directions evenly around its axis, line by line."""
-    base = _perpendicular(lines.axis)
-    other = np.cross(lines.axis, base)
+    base, other = _ring_basis(lines.axis)
     phi = 2 * np.pi * np.arange(approaches) / approaches
     Z = np.cos(phi)[None, :, None] * base[:, None] + np.sin(phi)[None, :, None] * other[:, None]
     rep = lambda a: np.repeat(a, approaches, axis=0)  # noqa: E731

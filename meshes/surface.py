@@ -50,6 +50,8 @@ import numpy as np
 import trimesh
 from scipy.spatial import cKDTree
 
+from graspq.solvers.contacts import tangent_basis
+
 from .loading import DEGENERATE_RELATIVE, degenerate_faces
 
 __all__ = [
@@ -378,14 +380,6 @@ def _edge_data(m: trimesh.Trimesh):
     return data
 
 
-def _tangent_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """t1, t2 with (t1, t2, n) right-handed (t1 from the axis least aligned with n)."""
-    axis = np.eye(3)[np.argmin(np.abs(n), axis=1)]
-    t1 = axis - np.einsum("ij,ij->i", axis, n)[:, None] * n
-    t1 /= np.linalg.norm(t1, axis=1)[:, None]
-    return t1, np.cross(n, t1)
-
-
 def principal_curvatures(mesh, points, *, normals=None, radius: float | None = None,
                          chunk: int = 2_000_000) -> Curvatures:
     """Principal curvatures and directions at surface points (see the module docstring).
@@ -409,7 +403,8 @@ def principal_curvatures(mesh, points, *, normals=None, radius: float | None = N
         raise ValueError("radius: must be a positive number")
     a, d, length, beta, tree, max_len = _edge_data(m)
     n_out = -n_in
-    t1, t2 = _tangent_basis(n_out)
+    T = tangent_basis(n_out)
+    t1, t2 = T[..., 0], T[..., 1]
     txx = np.zeros(len(p))
     txy = np.zeros(len(p))
     tyy = np.zeros(len(p))

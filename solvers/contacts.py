@@ -107,6 +107,21 @@ def contact_frames(normals: np.ndarray, tangents: np.ndarray | None = None) -> n
         return np.stack([t, n], axis=-1)
     if d != 3:
         raise ValueError(f"normals must have 2 or 3 coordinates, got {d}")
+    return np.concatenate([tangent_basis(n, tangents), n[..., None]], axis=-1)
+
+
+def tangent_basis(normals, tangents=None) -> np.ndarray:
+    """Orthonormal tangent bases ``[t1, t2]`` of unit 3-D normals, so that (t1, t2, n) is
+    right-handed: the first two columns of the contact frame.
+
+    ``t1`` is the projection onto the tangent plane of the coordinate axis least aligned
+    with n (the first on ties), or of the given tangent (rows of NaN in ``tangents``: none
+    given), normalised; ``t2 = n x t1``. Shapes: ``(..., 3) -> (..., 3, 2)``.
+
+    >>> tangent_basis(np.array([0.0, 0.0, 1.0])).T.tolist()
+    [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]
+    """
+    n = np.asarray(normals, dtype=float)
     axis = np.eye(3)[np.argmin(np.abs(n), axis=-1)]
     if tangents is not None:
         given = np.asarray(tangents, dtype=float)
@@ -117,8 +132,7 @@ def contact_frames(normals: np.ndarray, tangents: np.ndarray | None = None) -> n
     if np.any(norm < 1e-9):
         raise ValueError("a contact tangent is parallel to its normal")
     t1 = t1 / norm
-    t2 = np.cross(n, t1)
-    return np.stack([t1, t2, n], axis=-1)
+    return np.stack([t1, np.cross(n, t1)], axis=-1)
 
 
 @dataclass(frozen=True)

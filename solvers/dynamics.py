@@ -31,6 +31,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .rotations import is_rotation
+
 STANDARD_GRAVITY = 9.81
 """m/s^2; the default gravity vector is [0, 0, -9.81] in the world frame."""
 
@@ -89,8 +91,7 @@ class MotionState:
                 raise ValueError(f"{name} must be finite with shape {tail} or (T, *{tail}), got {v.shape}")
             object.__setattr__(self, name, v)
         R = self.rotation
-        if (np.abs(np.swapaxes(R, -1, -2) @ R - np.eye(3)).max() > 1e-6
-                or (np.linalg.det(R) <= 0).any()):
+        if not is_rotation(R).all():
             raise ValueError("rotation must be a proper rotation matrix (R^T R = I, det R = 1)")
 
 

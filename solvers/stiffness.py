@@ -27,6 +27,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .contacts import tangent_basis
+from .rotations import is_rotation
 from .screws import skew
 
 __all__ = [
@@ -336,15 +338,6 @@ def curvature_tensor(k1, k2, d1, d2) -> np.ndarray:
     return k1 * d1[..., :, None] * d1[..., None, :] + k2 * d2[..., :, None] * d2[..., None, :]
 
 
-def _tangent_bases(n: np.ndarray) -> np.ndarray:
-    """(..., 3, 2) orthonormal tangent bases [t1, t2] of unit normals n (..., 3)."""
-    axis = np.eye(3)[np.argmin(np.abs(n), axis=-1)]
-    t1 = axis - np.sum(axis * n, axis=-1, keepdims=True) * n
-    t1 = t1 / np.linalg.norm(t1, axis=-1, keepdims=True)
-    t2 = np.cross(n, t1)
-    return np.stack([t1, t2], axis=-1)
-
-
 def _curvature_3x3(Kc, normals, name: str) -> np.ndarray:
     """A curvature given as a 3x3 tangent tensor, or 2x2 in the contact-frame tangent
     basis of ``solvers.contact_frames`` (t1 from the least aligned axis), as 3x3."""
@@ -352,7 +345,7 @@ def _curvature_3x3(Kc, normals, name: str) -> np.ndarray:
     if Kc.shape[-2:] == (3, 3):
         return Kc
     if Kc.shape[-2:] == (2, 2):
-        T = _tangent_bases(normals)
+        T = tangent_basis(normals)
         return T @ Kc @ np.swapaxes(T, -1, -2)
     raise ValueError(f"{name}: each curvature must be a 3x3 tangent tensor or a 2x2 form, "
                      f"got shape {Kc.shape}")
@@ -379,7 +372,7 @@ def rolling_map(normals, object_curvature, fingertip_curvature, rcond: float = 1
     n = np.asarray(normals, dtype=float)
     Ko = _curvature_3x3(object_curvature, n, "object_curvature")
     Kf = _curvature_3x3(fingertip_curvature, n, "fingertip_curvature")
-    T = _tangent_bases(n)
+    T = tangent_basis(n)
     Tt = np.swapaxes(T, -1, -2)
     K2 = Tt @ (Ko + Kf) @ T
     K2 = 0.5 * (K2 + np.swapaxes(K2, -1, -2))
@@ -591,8 +584,7 @@ def rolling_contact_stiffness(
         if Rf.shape != p.shape + (3,):
             raise ValueError(f"fingertip_rotations: must have shape {p.shape + (3,)}, "
                              f"got {Rf.shape}")
-        if np.any(np.abs(Rf @ np.swapaxes(Rf, -1, -2) - np.eye(3)) > 1e-6) or np.any(
-                np.linalg.det(Rf) < 0):
+        if not is_rotation(Rf).all():
             raise ValueError("fingertip_rotations: must be rotation matrices")
     else:
         Rf = None
