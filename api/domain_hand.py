@@ -15,12 +15,8 @@ from graspq.meshes.surface import (
 )
 from graspq.solvers import hand as H
 from graspq.solvers import kinematics as K
-from graspq.solvers.stiffness import (
-    curvature_tensor,
-    grasp_stiffness,
-    rolling_contact_stiffness,
-    sphere_curvature,
-)
+from graspq.solvers.rolling_stiffness import curvature_tensor, rolling_contact_stiffness, sphere_curvature
+from graspq.solvers.stiffness import grasp_stiffness
 
 from . import schemas as S
 from . import schemas_hand as SH

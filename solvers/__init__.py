@@ -20,7 +20,8 @@ from .quality import (
     wrench_space_quality,
 )
 from .screws import skew, wrench_transform
-from .stiffness import grasp_stiffness, rolling_contact_stiffness
+from .rolling_stiffness import rolling_contact_stiffness
+from .stiffness import grasp_stiffness
 
 __all__ = [
     "ClosureResult", "ContactModel", "ForceResult", "Grasp", "contact_frames",

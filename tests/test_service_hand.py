@@ -11,11 +11,8 @@ from test_hand import THETA, URS, urs_grasp
 
 from graspq import solvers as S
 from graspq.solvers import hand as H
-from graspq.solvers.stiffness import (
-    grasp_stiffness,
-    rolling_contact_stiffness,
-    sphere_curvature,
-)
+from graspq.solvers.rolling_stiffness import rolling_contact_stiffness, sphere_curvature
+from graspq.solvers.stiffness import grasp_stiffness
 
 RHO = 0.03
 

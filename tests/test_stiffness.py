@@ -20,6 +20,7 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from graspq import solvers
+from graspq.solvers import rolling_stiffness as R
 from graspq.solvers import stiffness as S
 
 R_OBJ = 0.02       # object sphere radius [m]
@@ -166,8 +167,8 @@ def tetrahedral_grasp(k_tr, k_rot, force=F_N, rotations=None):
 
 
 def model_K(p, n, f, Kdp, q, Rf, spring_frame="body", object_frame="body"):
-    return S.rolling_contact_stiffness(
-        p, n, f, Kdp, q, S.sphere_curvature(R_OBJ, n), S.sphere_curvature(R_TIP, n),
+    return R.rolling_contact_stiffness(
+        p, n, f, Kdp, q, R.sphere_curvature(R_OBJ, n), R.sphere_curvature(R_TIP, n),
         fingertip_rotations=Rf, center=np.zeros(3), spring_frame=spring_frame,
         object_frame=object_frame)
 
@@ -239,8 +240,8 @@ def test_general_preload_and_springs_match_finite_differences(spring_frame, obje
         fg = FingerFD(np.zeros(3), R_OBJ, q[i], R_TIP, Rf[i], f[i], Kdp[i], spring_frame)
         fingers.append(_OffsetFinger(fg, qf[i]))
     K_fd = fd_object_stiffness(fingers, np.zeros(3), object_frame)
-    r = S.rolling_contact_stiffness(
-        p, n, f, Kdp, qf, S.sphere_curvature(R_OBJ, n), S.sphere_curvature(R_TIP, n),
+    r = R.rolling_contact_stiffness(
+        p, n, f, Kdp, qf, R.sphere_curvature(R_OBJ, n), R.sphere_curvature(R_TIP, n),
         fingertip_rotations=Rf, spring_frame=spring_frame, object_frame=object_frame)
     assert r.status == "ok"
     err = column_errors(r.K, K_fd)
@@ -283,8 +284,8 @@ def test_zero_forces_equal_classical_schur_stiffness():
         A = rng.normal(size=(6, 6))
         Kdp[i] = A @ A.T + np.eye(6)
     c = np.array([0.001, -0.002, 0.003])
-    r = S.rolling_contact_stiffness(p, n, np.zeros((4, 3)), Kdp, q,
-                                    S.sphere_curvature(R_OBJ, n), S.sphere_curvature(R_TIP, n),
+    r = R.rolling_contact_stiffness(p, n, np.zeros((4, 3)), Kdp, q,
+                                    R.sphere_curvature(R_OBJ, n), R.sphere_curvature(R_TIP, n),
                                     center=c)
     g = solvers.make_grasp(p, n, model="hard", center=c, torque_scale=1.0)
     G = solvers.grasp_map(g)
@@ -315,9 +316,9 @@ def test_xi_dp_not_invertible_is_a_status():
 
 def test_flat_on_flat_is_a_curvature_status():
     p, n, f, Kdp, q, _Rf = tetrahedral_grasp(1e3, 0.1)
-    Ko = S.sphere_curvature(R_OBJ, n)
+    Ko = R.sphere_curvature(R_OBJ, n)
     Ko[1] = 0.0
-    r = S.rolling_contact_stiffness(p, n, f, Kdp, q, Ko, np.zeros((4, 3, 3)))
+    r = R.rolling_contact_stiffness(p, n, f, Kdp, q, Ko, np.zeros((4, 3, 3)))
     assert r.status == "singular_relative_curvature"
     assert r.curvature_singular.tolist() == [False, True, False, False]
     assert np.isnan(r.K).all()
@@ -325,12 +326,12 @@ def test_flat_on_flat_is_a_curvature_status():
 
 def test_rolling_map_sphere_on_sphere():
     n = np.array([0.0, 0.0, 1.0])
-    Gam, ok = S.rolling_map(n, S.sphere_curvature(R_OBJ, n), S.sphere_curvature(R_TIP, n))
+    Gam, ok = R.rolling_map(n, R.sphere_curvature(R_OBJ, n), R.sphere_curvature(R_TIP, n))
     assert ok
     rho = R_OBJ * R_TIP / (R_OBJ + R_TIP)
     np.testing.assert_allclose(Gam, rho * _cross_mat(n), atol=1e-15)
     # 2x2 forms in the contact-frame basis give the same map as the 3x3 tensors
-    Gam2, _ = S.rolling_map(n, np.eye(2) / R_OBJ, np.eye(2) / R_TIP)
+    Gam2, _ = R.rolling_map(n, np.eye(2) / R_OBJ, np.eye(2) / R_TIP)
     np.testing.assert_allclose(Gam2, Gam, atol=1e-15)
 
 
@@ -350,7 +351,7 @@ def _general_grasp(seed):
 
 
 def _rolling(p, n, f, Kdp, qf, Rf, Ko, Kf, **kw):
-    return S.rolling_contact_stiffness(p, n, f, Kdp, qf, Ko, Kf, fingertip_rotations=Rf, **kw)
+    return R.rolling_contact_stiffness(p, n, f, Kdp, qf, Ko, Kf, fingertip_rotations=Rf, **kw)
 
 
 @settings(max_examples=25)
@@ -362,7 +363,7 @@ def test_rolling_stiffness_is_frame_covariant(seed, spring_frame, shift):
     K' = Qb K Qb^T with Qb = diag(Q, Q); and with the wrench about a fixed point, moving
     the reference point by d is the co-adjoint congruence T K T^T, preload or not."""
     p, n, f, Kdp, qf, Rf = _general_grasp(seed)
-    Ko, Kf = S.sphere_curvature(R_OBJ, n), S.sphere_curvature(R_TIP, n)
+    Ko, Kf = R.sphere_curvature(R_OBJ, n), R.sphere_curvature(R_TIP, n)
     Q = Rotation.random(random_state=seed + 1).as_matrix()
     d = np.array(shift)
     K = _rolling(p, n, f, Kdp, qf, Rf, Ko, Kf, spring_frame=spring_frame).K
@@ -398,8 +399,8 @@ def test_curvature_from_mesh_gives_nearly_the_sphere_stiffness():
     p, n, f, Kdp, q, Rf = tetrahedral_grasp(1e2, 1e-2)
     cv = principal_curvatures(mesh, p, normals=n)
     np.testing.assert_allclose(cv.k1, 1 / R_OBJ, rtol=0.05)
-    Ko = S.curvature_tensor(cv.k1, cv.k2, cv.d1, cv.d2)
-    r_mesh = S.rolling_contact_stiffness(p, n, f, Kdp, q, Ko, S.sphere_curvature(R_TIP, n))
+    Ko = R.curvature_tensor(cv.k1, cv.k2, cv.d1, cv.d2)
+    r_mesh = R.rolling_contact_stiffness(p, n, f, Kdp, q, Ko, R.sphere_curvature(R_TIP, n))
     r_exact = model_K(p, n, f, Kdp, q, Rf)
     assert r_mesh.status == "ok"
     assert column_errors(r_mesh.K, r_exact.K).max() < 0.05
@@ -408,13 +409,13 @@ def test_curvature_from_mesh_gives_nearly_the_sphere_stiffness():
 def test_bad_input_is_named():
     p, n, f, Kdp, q, Rf = tetrahedral_grasp(1e3, 0.1)
     with pytest.raises(ValueError, match="finger_stiffness"):
-        S.rolling_contact_stiffness(p, n, f, Kdp[:, :3, :3], q, 0 * Rf, 0 * Rf)
+        R.rolling_contact_stiffness(p, n, f, Kdp[:, :3, :3], q, 0 * Rf, 0 * Rf)
     with pytest.raises(ValueError, match="spring_frame"):
-        S.rolling_contact_stiffness(p, n, f, Kdp, q, Rf, Rf, spring_frame="world")
+        R.rolling_contact_stiffness(p, n, f, Kdp, q, Rf, Rf, spring_frame="world")
     with pytest.raises(ValueError, match="normals"):
-        S.rolling_contact_stiffness(p, 2 * n, f, Kdp, q, Rf, Rf)
+        R.rolling_contact_stiffness(p, 2 * n, f, Kdp, q, Rf, Rf)
     with pytest.raises(ValueError, match="object_curvature"):
-        S.rolling_contact_stiffness(p, n, f, Kdp, q, np.zeros((4, 4, 4)), Rf)
+        R.rolling_contact_stiffness(p, n, f, Kdp, q, np.zeros((4, 4, 4)), Rf)
 
 
 # ============================================================ (a) classical stiffness
