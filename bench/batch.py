@@ -29,11 +29,9 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import trimesh
 
-REPO = Path(__file__).resolve().parents[1]
-# bench/http.py would shadow the standard library's http package: drop bench/ from the path
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != REPO / "bench"]
-sys.path.insert(0, str(REPO))
 from graspq.batch.manifest import DEFAULT_CHUNK
+
+REPO = Path(__file__).resolve().parents[1]
 
 MESHES = REPO.parent / "shared" / "meshes"
 YCB = ["ycb_banana.obj", "ycb_bleach_cleanser.obj", "ycb_cracker_box.obj", "ycb_hammer.obj",

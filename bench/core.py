@@ -19,7 +19,7 @@ What is measured, for k in {3, 4, 8} contacts and m in {8, 16} pyramid edges:
   [0, 0, -1] N plus small random torques, as "one wrench each on many grasps" (a loop
   of single-grasp calls), "many wrenches on one grasp" (one call with a list of
   wrenches), and, for information, "one wrench on a batch" (one batched call); against
-  solvers.reference.rebuilt_min_normal_force (cvxpy, rebuilt per call); optimal
+  bench/baselines.rebuilt_min_normal_force (cvxpy, rebuilt per call); optimal
   objective values compared. The SOCP uses exact cones, so m does not apply.
 
 Candidates: contacts sampled uniformly on the surface of a box (half-extents
@@ -49,13 +49,10 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
+from baselines import epsilon_l1_baseline, rebuilt_min_normal_force
+from graspq import solvers
 
-from graspq import solvers  # noqa: E402
-from graspq.solvers.quality import epsilon_l1_baseline  # noqa: E402
-from graspq.solvers.reference import rebuilt_min_normal_force  # noqa: E402
+ROOT = Path(__file__).resolve().parent.parent
 
 SEED = 20240611
 KS = (3, 4, 8)
@@ -552,7 +549,7 @@ def main(argv=None):
                        "over repeats; per-call loops: one sample per call; ratio = baseline "
                        "median / fast median"),
             "epsilon_baseline_timed": "primitive_wrenches(grasp, m) + epsilon_l1_baseline(W)",
-            "socp_baseline": "graspq.solvers.reference.rebuilt_min_normal_force(G, mu, w / torque scale)",
+            "socp_baseline": "bench/baselines.rebuilt_min_normal_force(G, mu, w / torque scale)",
         },
         "epsilon_l1": eps,
         "force_closure_linear": lin,

@@ -16,41 +16,32 @@ and epsilon_l1:
 - ``cube``: one symmetric grasp on the faces of a 10 cm cube, whose many tied facets make
   it the slowest 4-contact case for the hull.
 
-    .venv/bin/python bench/http.py [--duration 20] [--workers 2] [--workload mesh,cube] [--client httpx,wrk]
+    .venv/bin/python bench/http_service.py [--duration 20] [--workers 2] [--workload mesh,cube] [--client httpx,wrk]
 """
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
-# this file is named http.py: keep its folder off sys.path so that `http` is the stdlib's
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
-
 import argparse
 import asyncio
-import importlib.util
 import json
 import os
 import platform
 import shutil
 import subprocess
+import sys
 import tempfile
 import time
+from pathlib import Path
 
 import httpx
 import numpy as np
 
+import _server
+from _server import wrk_report
+from graspq.api import domain
+from graspq.api import schemas as S
+
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from graspq.api import domain  # noqa: E402
-from graspq.api import schemas as S  # noqa: E402
-
-_spec = importlib.util.spec_from_file_location("_bench_server", ROOT / "bench" / "_server.py")
-_server = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(_server)
-wrk_report = _server.wrk_report
 
 MESH = ROOT.parent / "shared" / "meshes" / "ycb_mustard_bottle.obj"
 CUBE_CONTACTS = [{"position": [0.05, 0, 0], "normal": [-1, 0, 0]},

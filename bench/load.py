@@ -17,33 +17,24 @@ from it (on 2 cores, noticeably at concurrency 32).
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
-# bench/ holds http.py: keep this folder off sys.path so that `http` is the stdlib's
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
-
 import argparse
 import asyncio
 import json
-import importlib.util
 import os
 import platform
 import shutil
 import signal
 import subprocess
+import sys
 import tempfile
 import time
 from collections import Counter
+from pathlib import Path
 
 import httpx
 import numpy as np
 
-_spec = importlib.util.spec_from_file_location("_bench_server", Path(__file__).resolve().parent / "_server.py")
-_server = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(_server)
-ROOT, running_server, tree_rss_mib = _server.ROOT, _server.running_server, _server.tree_rss_mib
-wrk_report = _server.wrk_report
+from _server import ROOT, running_server, tree_rss_mib, wrk_report
 
 CONTACTS = [{"position": [0.05, 0, 0], "normal": [-1, 0, 0]},
             {"position": [-0.05, 0, 0], "normal": [1, 0, 0]},

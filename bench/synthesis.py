@@ -25,15 +25,14 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from graspq import solvers
+from graspq.meshes.gripper import ParallelJawGripper
+from graspq.meshes.loading import load_mesh
+from graspq.meshes.robust import Perturbation, perturb_contacts, robust_quality
+from graspq.meshes.synthesis import synthesize_parallel_jaw
+from graspq.solvers.hull import facets_qhull
 
-from graspq import solvers  # noqa: E402
-from graspq.meshes.gripper import ParallelJawGripper  # noqa: E402
-from graspq.meshes.loading import load_mesh  # noqa: E402
-from graspq.meshes.robust import Perturbation, perturb_contacts, robust_quality  # noqa: E402
-from graspq.meshes.synthesis import synthesize_parallel_jaw  # noqa: E402
-from graspq.solvers.hull import facets_qhull  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 SHARED = ROOT.parent / "shared" / "meshes"
 OBJECTS = ["ycb_cracker_box.obj", "ycb_tomato_soup_can.obj", "ycb_mustard_bottle.obj",

@@ -225,11 +225,6 @@ def nearest_facet(Wg: np.ndarray, backend: str = "qhull"):
     return nearest_facet_expanding(Wg, backend)
 
 
-def epsilon_l1_baseline(W: np.ndarray) -> np.ndarray:
-    """The naive method: one scipy ConvexHull per grasp, no screening (for comparison)."""
-    return epsilon_from_facets([hull_facets(Wg.T, "qhull") for Wg in _batch(W)])
-
-
 def hull_distance(W: np.ndarray, time_limit: float = 10.0) -> float:
     """Euclidean distance from the origin to conv(columns of W (D, M)); SOCP (Clarabel).
 

@@ -20,8 +20,10 @@ Conventions are those of ``solvers`` (normals point INTO the object, wrench =
 
 from __future__ import annotations
 
+import importlib.util
 import os
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
 from hypothesis import HealthCheck, settings
@@ -39,6 +41,18 @@ settings.register_profile(
                            HealthCheck.data_too_large],
 )
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+
+BENCH = Path(__file__).resolve().parents[1] / "bench"
+
+
+def bench_module(name: str):
+    """A module of bench/ (scripts, not a package) loaded by its file path: the naive
+    baselines that some cross-checks compare against live there, not in the core."""
+    spec = importlib.util.spec_from_file_location(f"bench_{name}", BENCH / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
 
 KINDS = ("sphere", "box", "free")
 MODELS_3D = ("hard", "soft", "frictionless")

@@ -23,9 +23,11 @@ from graspq import solvers
 from graspq.solvers import reference
 from graspq.solvers.cones import contact_wrench_counts
 from graspq.solvers.hull import hull_facets
-from graspq.solvers.quality import epsilon_l1_baseline, minkowski_vertices
+from graspq.solvers.quality import minkowski_vertices
 
-from conftest import random_batch, random_models, rel_close
+from conftest import bench_module, random_batch, random_models, rel_close
+
+epsilon_l1_baseline = bench_module("baselines").epsilon_l1_baseline
 
 RTOL, ATOL = 1e-6, 1e-7
 

@@ -4,8 +4,11 @@ import numpy as np
 import pytest
 
 from graspq import solvers
-from graspq.solvers.quality import epsilon_l1_baseline
 from graspq.solvers.two_contacts import epsilon_two_soft
+
+from conftest import bench_module
+
+epsilon_l1_baseline = bench_module("baselines").epsilon_l1_baseline
 
 
 def antipodal_batch(rng, n, noise, exact=False):

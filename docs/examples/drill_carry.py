@@ -16,13 +16,9 @@ Run: ``.venv/bin/python docs/examples/drill_carry.py`` (prints JSON).
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
-
-REPO = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(REPO))
 
 from graspq import solvers
 from graspq.meshes.loading import load_mesh
@@ -35,6 +31,7 @@ from graspq.solvers.dynamics import (
 )
 from graspq.solvers.load_limit import max_load
 
+REPO = Path(__file__).resolve().parents[2]
 MESHES = REPO.parent / "shared" / "meshes"
 F_MAX = 70.0  # N per finger
 ACCEL = np.array([3.0, 0.0, 0.0])  # m/s^2, world frame
