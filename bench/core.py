@@ -483,7 +483,7 @@ def targets(eps, lin, socp):
                  for key, v in lin.items()}
     t["force_closure_linear_le_0.5ms"] = {"cases": lin_cases,
                                           "all_met": all(c["met"] for c in lin_cases.values())}
-    # The batch: "a realistic candidate batch (most candidates not force closed)".
+    # The target's batch: "a realistic candidate batch (most candidates not force closed)".
     # Every batch measured with a closed fraction below one half is held to the target;
     # the others are reported as outside its condition.
     eps_cases, outside = {}, {}

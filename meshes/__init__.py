@@ -1,4 +1,4 @@
-"""Mesh loading, surface queries and grasp synthesis on top of :mod:`solvers` (issue 3).
+"""Mesh loading, surface queries and grasp synthesis on top of :mod:`solvers`.
 
 - :mod:`meshes.loading`: :func:`load_mesh` (STL, OBJ, PLY, OFF, GLB/glTF; units; repairs;
   checks; mass properties) returning a :class:`LoadedMesh`, or raising :class:`MeshError`.

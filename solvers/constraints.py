@@ -13,9 +13,9 @@ Equilibrium with the hand's forces f is
 
     G f + J_f^T sigma = -w,     sigma >= 0.
 
-The issue's (paper's) ``Q_s F_s - J_f^T sigma`` writes the same term with the surface
-gradient pointing away from the object; GraspQ takes J_f's rows along the inward
-normals so that sigma >= 0 pushes.
+The multi-robot manipulation form ``Q_s F_s - J_f^T sigma`` writes the same term with
+the surface gradient pointing away from the object; GraspQ takes J_f's rows along the
+inward normals so that sigma >= 0 pushes.
 
 The allowed motions J_p are an orthonormal basis (rows) of null(J_f): the twists that
 keep every environment contact on its surface (sliding along it), with

@@ -8,8 +8,8 @@ written in the object frame O (the frame of the contacts),
     M_o = [[m I_3, 0], [0, I]],   C_o(omega) = [[0, 0], [0, omega^ I]],   G_o = [-m g; 0],
 
 with v = [v_com; omega] and v_dot = [a_com; alpha], is the wrench F_os that the
-contacts (and the environment) must apply to the object. It is the issue's
-``M_o v_dot_o + C_o v_o + G_o = Q_s F_s - J_f^T sigma`` (see :mod:`solvers.constraints`
+contacts (and the environment) must apply to the object. In multi-robot manipulation
+it reads ``M_o v_dot_o + C_o v_o + G_o = Q_s F_s - J_f^T sigma`` (see :mod:`solvers.constraints`
 for the environment term). Holding still, F_os = [-m g; 0]: the contacts carry the
 weight. In GraspQ's convention the *external* wrench balanced by ``G f = -w`` is
 ``w = -F_os`` (gravity plus the d'Alembert inertia wrench), with torques about the

@@ -1,4 +1,4 @@
-"""Dynamic loads, constraint surfaces and the manipulating/internal split (issue 9).
+"""Dynamic loads, constraint surfaces and the manipulating/internal split.
 
 Analytic cases (Newton-Euler by hand), cross-checks between the Clarabel fast path and
 the cvxpy reference, and the largest sustainable acceleration against a bisection over

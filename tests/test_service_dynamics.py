@@ -1,4 +1,4 @@
-"""POST /v1/forces with motion, trajectory, environment and max_acceleration (issue 9),
+"""POST /v1/forces with motion, trajectory, environment and max_acceleration,
 against the real server, checked against the core."""
 
 from __future__ import annotations
