@@ -189,11 +189,6 @@ class Grasp:
             self.torsion[idx], self.models, self.center[idx], self.torque_scale[idx], False,
         )
 
-    def with_friction(self, friction: np.ndarray) -> "Grasp":
-        f = np.broadcast_to(np.asarray(friction, float), self.friction.shape).copy()
-        return Grasp(self.positions, self.normals, self.frames, f, self.torsion, self.models,
-                     self.center, self.torque_scale, self.single)
-
     def as_frictionless(self) -> "Grasp":
         models = (ContactModel.FRICTIONLESS,) * self.num_contacts
         return Grasp(self.positions, self.normals, self.frames, self.friction, self.torsion,
