@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from graspq import solvers
+from graspq.errors import GraspQError
 
 DEFAULTS = {"friction": 0.5, "torsional_friction": 0.0, "contact_model": "hard", "cone_edges": 8}
 
@@ -76,7 +77,7 @@ def build_grasp(request: dict) -> tuple[solvers.Grasp, int]:
             torque_scale=float(_field(request, "torque_scale", 1.0)),
         )
     except (TypeError, ValueError) as exc:
-        raise AnalyzeError(str(exc)) from None
+        raise AnalyzeError(exc.message if isinstance(exc, GraspQError) else str(exc)) from None
     return grasp, m
 
 

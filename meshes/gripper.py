@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
+from graspq.errors import InvalidInput
 from graspq.solvers.kinematics import rigid
 from graspq.solvers.rotations import quaternion_from_matrix
 
@@ -43,9 +44,10 @@ class ParallelJawGripper:
     def __post_init__(self):
         for name, value in self.__dict__.items():
             if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"gripper.{name} must be a positive length in metres")
+                raise InvalidInput(name, "out_of_range", "must be a positive length in metres", value=float(value))
         if self.palm_width < self.max_opening + 2 * self.finger_thickness:
-            raise ValueError("gripper.palm_width must span both fingers at the maximum opening")
+            raise InvalidInput("palm_width", "out_of_range", "must span both fingers at the maximum opening",
+                               minimum=self.max_opening + 2 * self.finger_thickness)
 
     def torsional_friction(self, mu) -> np.ndarray:
         """gamma = 2 mu a / 3: the torsion limit of a uniformly loaded disc pad of radius a."""
@@ -80,7 +82,7 @@ def grasp_frame(axis: np.ndarray, approach: np.ndarray) -> np.ndarray:
     z = z - np.sum(z * x, axis=-1, keepdims=True) * x
     nz = np.linalg.norm(z, axis=-1, keepdims=True)
     if np.any(nz < 1e-9):
-        raise ValueError("approach direction must not be parallel to the closing axis")
+        raise InvalidInput("approach", "parallel_to_axis", "approach direction must not be parallel to the closing axis")
     z = z / nz
     y = np.cross(z, x)
     return np.stack([x, y, z], axis=-1)

@@ -57,7 +57,11 @@ Steps, in order (each repair is reported, with its counts, even when it changed 
    mass to a vertex (GraspIt!'s torque scale, see docs/conventions.md). Bodies of a
    multi-body mesh add up, so overlapping bodies count their overlap twice.
 
-Errors are :class:`MeshError` (a ``ValueError``) with ``field``, ``reason`` and a message.
+Errors are :class:`MeshError` (graspq.errors; an InvalidInput, so also a ``ValueError``) with
+``field`` (``data``, ``path``, ``format``, ``units``, ``scale``, ``max_faces``, ...), ``reason``
+(``unreadable``, ``empty``, ``non_finite``, ``zero_volume``, ``too_many_faces``,
+``unsupported_format``, ``missing_dependency``, ``not_found``, ``invalid``), a message and
+the numbers behind it as ``details``; ``str(error)`` is ``"field: message"``.
 """
 
 from __future__ import annotations
@@ -75,6 +79,8 @@ import numpy as np
 import trimesh
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import breadth_first_order, connected_components
+
+from graspq.errors import MeshError
 
 __all__ = [
     "DEFAULT_MAX_FACES", "DEGENERATE_RELATIVE", "FLAT_RELATIVE_THICKNESS", "FORMATS",
@@ -96,26 +102,6 @@ FLAT_RELATIVE_THICKNESS = 1e-6
 
 _FORMAT_ALIASES = {"stla": "stl", "stlb": "stl"}
 _PACKAGES = {"PIL": "Pillow"}  # import name -> package to install
-
-
-class MeshError(ValueError):
-    """A mesh that cannot be loaded. ``field`` names the input at fault (``data``, ``path``,
-    ``format``, ``units``, ``scale``, ``max_faces``, ...), ``reason`` is a stable code
-    (``unreadable``, ``empty``, ``non_finite``, ``zero_volume``, ``too_many_faces``,
-    ``unsupported_format``, ``missing_dependency``, ``not_found``, ``invalid``),
-    ``message`` is for people and ``details`` holds the numbers behind it.
-    ``str(error)`` is ``"field: message"``."""
-
-    def __init__(self, field: str, reason: str, message: str, **details: Any):
-        self.field = field
-        self.reason = reason
-        self.message = message
-        self.details = details
-        super().__init__(f"{field}: {message}")
-
-    def to_dict(self) -> dict:
-        return {"field": self.field, "reason": self.reason, "message": self.message,
-                "details": dict(self.details)}
 
 
 def _readonly(a) -> np.ndarray:

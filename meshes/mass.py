@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from graspq.errors import InvalidInput
 from graspq.solvers.dynamics import RigidBody
 
 from .loading import LoadedMesh
@@ -26,13 +27,13 @@ def rigid_body(lm: LoadedMesh, mass: float | None = None, density: float | None 
     the convex hull.
     """
     if (mass is None) == (density is None):
-        raise ValueError("give exactly one of mass or density")
+        raise InvalidInput("mass", "exclusive", "give exactly one of mass or density")
     if mass is not None:
         if not (np.isfinite(mass) and mass > 0):
-            raise ValueError(f"mass must be positive and finite, got {mass!r}")
+            raise InvalidInput("mass", "out_of_range", f"must be positive and finite, got {mass!r}")
         density = float(mass) / lm.volume
     elif not (np.isfinite(density) and density > 0):
-        raise ValueError(f"density must be positive and finite, got {density!r}")
+        raise InvalidInput("density", "out_of_range", f"must be positive and finite, got {density!r}")
     m = float(density) * lm.volume if mass is None else float(mass)
     I = np.array(lm.inertia) * float(density) if inertia is None else np.asarray(inertia, dtype=float)
     com = np.array(lm.center_of_mass) if center_of_mass is None else np.asarray(center_of_mass, dtype=float)

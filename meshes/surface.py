@@ -50,6 +50,7 @@ import numpy as np
 import trimesh
 from scipy.spatial import cKDTree
 
+from graspq.errors import InvalidInput
 from graspq.solvers.contacts import tangent_basis
 
 from .loading import DEGENERATE_RELATIVE, degenerate_faces
@@ -63,7 +64,7 @@ __all__ = [
 def _as_trimesh(mesh) -> trimesh.Trimesh:
     m = getattr(mesh, "mesh", mesh)
     if not isinstance(m, trimesh.Trimesh):
-        raise TypeError(f"expected a LoadedMesh or trimesh.Trimesh, got {type(mesh).__name__}")
+        raise InvalidInput("mesh", "type", f"expected a LoadedMesh or trimesh.Trimesh, got {type(mesh).__name__}")
     return m
 
 
@@ -72,16 +73,16 @@ def _points(points, name: str = "points") -> np.ndarray:
     if p.ndim == 1:
         p = p[None]
     if p.ndim != 2 or p.shape[1] != 3:
-        raise ValueError(f"{name}: must be (n, 3) or (3,), got shape {np.shape(points)}")
+        raise InvalidInput(name, "shape", f"must be (n, 3) or (3,), got shape {np.shape(points)}")
     if not np.isfinite(p).all():
-        raise ValueError(f"{name}: must be finite")
+        raise InvalidInput(name, "not_finite", "must be finite")
     return p
 
 
 def _unit_rows(v: np.ndarray, name: str) -> np.ndarray:
     norm = np.linalg.norm(v, axis=1)
     if (norm <= 1e-300).any():
-        raise ValueError(f"{name}: zero-length vector")
+        raise InvalidInput(name, "zero_length", "zero-length vector", row=int(np.argmax(norm <= 1e-300)))
     return v / norm[:, None]
 
 
@@ -213,14 +214,14 @@ def _intersector(m: trimesh.Trimesh, engine: str):
         engine = available_ray_engines()[0]
     if engine == "embree":
         if not trimesh.ray.has_embree:
-            raise ValueError("engine: 'embree' needs the embreex package, which is not installed")
+            raise InvalidInput("engine", "missing_dependency", "'embree' needs the embreex package, which is not installed")
         key = "graspq_ray_embree"
         cls = trimesh.ray.ray_pyembree.RayMeshIntersector
     elif engine == "triangle":
         key = "graspq_ray_triangle"
         cls = trimesh.ray.ray_triangle.RayMeshIntersector
     else:
-        raise ValueError(f"engine: must be 'auto', 'embree' or 'triangle', got {engine!r}")
+        raise InvalidInput("engine", "unknown_engine", f"must be 'auto', 'embree' or 'triangle', got {engine!r}")
     # trimesh's cache is cleared whenever the mesh changes
     inter = m._cache[key]
     if inter is None:
@@ -270,12 +271,13 @@ def cast_rays(mesh, origins, directions, *, min_distance: float = 0.0,
     try:
         o, d = np.broadcast_arrays(o, d)
     except ValueError:
-        raise ValueError(f"origins {o.shape} and directions {d.shape} do not broadcast") from None
+        raise InvalidInput("directions", "shape", f"origins {o.shape} and directions {d.shape} do not broadcast") from None
     o, d = np.array(o), _unit_rows(np.array(d), "directions")
     min_distance = float(min_distance)
     max_distance = float(max_distance)
     if not (min_distance >= 0 and max_distance > min_distance):
-        raise ValueError("need 0 <= min_distance < max_distance")
+        raise InvalidInput("min_distance" if not min_distance >= 0 else "max_distance", "out_of_range",
+                           "need 0 <= min_distance < max_distance")
     engine, inter = _intersector(m, engine)
     n = len(o)
     best_t = np.full(n, np.inf)
@@ -397,10 +399,10 @@ def principal_curvatures(mesh, points, *, normals=None, radius: float | None = N
     else:
         n_in = _unit_rows(_points(normals, "normals"), "normals")
         if n_in.shape != p.shape:
-            raise ValueError("normals: must have the shape of points")
+            raise InvalidInput("normals", "shape", "must have the shape of points")
     R = default_curvature_radius(m) if radius is None else float(radius)
     if not (np.isfinite(R) and R > 0):
-        raise ValueError("radius: must be a positive number")
+        raise InvalidInput("radius", "out_of_range", "must be a positive number")
     a, d, length, beta, tree, max_len = _edge_data(m)
     n_out = -n_in
     T = tangent_basis(n_out)

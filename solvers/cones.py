@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from graspq.errors import InvalidInput
+
 from .contacts import ContactModel, Grasp
 from .grasp_map import contact_wrench_maps, force_layout
 
@@ -34,14 +36,14 @@ def friction_cone_edges(mu: float | np.ndarray, m: int = 8, pyramid: str = "insc
     """
     mu = np.asarray(mu, dtype=float)
     if pyramid not in PYRAMIDS:
-        raise ValueError(f"pyramid must be one of {PYRAMIDS}, got {pyramid!r}")
+        raise InvalidInput("pyramid", "unknown_pyramid", f"must be one of {PYRAMIDS}, got {pyramid!r}")
     if dim == 2:
         e = np.array([[1.0, 1.0], [-1.0, 1.0]])
         edges = np.broadcast_to(e, mu.shape + (2, 2)).copy()
         edges[..., 0] *= mu[..., None]
         return edges
     if not isinstance(m, (int, np.integer)) or m < 3:
-        raise ValueError(f"a 3-D friction pyramid needs an integer of at least 3 edges, got {m!r}")
+        raise InvalidInput("m", "out_of_range", f"a 3-D friction pyramid needs an integer of at least 3 edges, got {m!r}")
     a = 2.0 * np.pi * np.arange(m) / m
     radius = mu / np.cos(np.pi / m) if pyramid == "circumscribed" else mu
     r = np.asarray(radius)[..., None]

@@ -29,6 +29,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from graspq.errors import InvalidInput
+
 from .contacts import make_grasp
 from .grasp_map import grasp_map, svd_rank
 
@@ -46,7 +48,7 @@ def constraint_jacobian(points, normals, center=None, torque_scale: float = 1.0)
     """
     env = make_grasp(points, normals, model="frictionless", center=center, torque_scale=torque_scale)
     if not env.single:
-        raise ValueError("environment points and normals must be (n_e, d), one set")
+        raise InvalidInput("points", "shape", "environment points and normals must be (n_e, d), one set")
     return grasp_map(env).T.copy()
 
 

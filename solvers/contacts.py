@@ -24,6 +24,8 @@ from functools import lru_cache
 
 import numpy as np
 
+from graspq.errors import InvalidInput
+
 
 class ContactModel(str, enum.Enum):
     """Contact models of Murray, Li and Sastry, section 5.2."""
@@ -38,7 +40,8 @@ def parse_model(model: str | ContactModel) -> ContactModel:
         return ContactModel(model)
     except ValueError:
         names = ", ".join(m.value for m in ContactModel)
-        raise ValueError(f"unknown contact model {model!r}; expected one of {names}") from None
+        raise InvalidInput("model", "unknown_model", f"unknown contact model {model!r}; expected one of {names}",
+                           model=str(model)) from None
 
 
 def wrench_basis(model: ContactModel | str, dim: int = 3) -> np.ndarray:
@@ -64,13 +67,13 @@ def _wrench_basis(model: ContactModel, dim: int) -> np.ndarray:
         return _frozen(np.eye(6)[:, columns])
     if dim == 2:
         if model is ContactModel.SOFT:
-            raise ValueError(
-                "the soft-finger model has no planar form: torsion about the normal is "
-                "out of the plane; use 'hard' or 'frictionless' in 2-D"
+            raise InvalidInput(
+                "model", "no_planar_form", "the soft-finger model has no planar form: torsion about the "
+                "normal is out of the plane; use 'hard' or 'frictionless' in 2-D"
             )
         columns = {ContactModel.FRICTIONLESS: [1], ContactModel.HARD: [0, 1]}[model]
         return _frozen(np.eye(3)[:, columns])
-    raise ValueError(f"dimension must be 2 or 3, got {dim}")
+    raise InvalidInput("dim", "out_of_range", f"dimension must be 2 or 3, got {dim}", dim=dim)
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:
@@ -106,7 +109,7 @@ def contact_frames(normals: np.ndarray, tangents: np.ndarray | None = None) -> n
             t = np.where(flip[..., None], -t, t)
         return np.stack([t, n], axis=-1)
     if d != 3:
-        raise ValueError(f"normals must have 2 or 3 coordinates, got {d}")
+        raise InvalidInput("normals", "shape", f"normals must have 2 or 3 coordinates, got {d}")
     return np.concatenate([tangent_basis(n, tangents), n[..., None]], axis=-1)
 
 
@@ -130,7 +133,9 @@ def tangent_basis(normals, tangents=None) -> np.ndarray:
     t1 = axis - np.einsum("...i,...i->...", axis, n)[..., None] * n
     norm = np.linalg.norm(t1, axis=-1, keepdims=True)
     if np.any(norm < 1e-9):
-        raise ValueError("a contact tangent is parallel to its normal")
+        where = np.argwhere(norm[..., 0] < 1e-9)[0]
+        raise InvalidInput("tangents", "parallel_to_normal", "a contact tangent is parallel to its normal",
+                           **({"contact": int(where[-1])} if len(where) else {}))
     t1 = t1 / norm
     return np.stack([t1, np.cross(n, t1)], axis=-1)
 
@@ -196,13 +201,14 @@ class Grasp:
 
 
 def _broadcast(value, shape: tuple, name: str) -> np.ndarray:
-    """``value`` as a float array of ``shape`` (broadcast), or a ValueError naming it."""
+    """``value`` as a float array of ``shape`` (broadcast), or an InvalidInput naming it."""
     try:
         a = np.asarray(value, dtype=float)
         return np.broadcast_to(a, shape).copy()
     except (TypeError, ValueError):
         got = np.shape(value) if not isinstance(value, str) else "a string"
-        raise ValueError(f"{name} must be numbers broadcastable to shape {shape}, got {got}") from None
+        raise InvalidInput(name, "shape", f"{name} must be numbers broadcastable to shape {shape}, got {got}",
+                           shape=list(shape)) from None
 
 
 def make_grasp(
@@ -233,25 +239,27 @@ def make_grasp(
     if single:
         p, n = p[None], n[None]
     if p.ndim != 3 or p.shape != n.shape:
-        raise ValueError(
-            f"positions and normals must both be (k, d) or (N, k, d); got {p.shape} and {n.shape}"
+        raise InvalidInput(
+            "positions", "shape", f"positions and normals must both be (k, d) or (N, k, d); got {p.shape} and {n.shape}"
         )
     N, k, d = p.shape
     if d not in (2, 3):
-        raise ValueError(f"contacts must have 2 or 3 coordinates, got {d}")
+        raise InvalidInput("positions", "shape", f"contacts must have 2 or 3 coordinates, got {d}")
     if k < 1:
-        raise ValueError("a grasp needs at least one contact")
+        raise InvalidInput("positions", "empty", "a grasp needs at least one contact")
     if not (np.isfinite(p).all() and np.isfinite(n).all()):
-        raise ValueError("positions and normals must be finite")
+        raise InvalidInput("positions" if not np.isfinite(p).all() else "normals", "not_finite",
+                           "positions and normals must be finite")
     norms = np.linalg.norm(n, axis=-1)
     if np.any(np.abs(norms - 1.0) > normal_tol):
         bad = np.argwhere(np.abs(norms - 1.0) > normal_tol)[0]
-        raise ValueError(f"normal of contact {int(bad[-1])} is not a unit vector (length {norms[tuple(bad)]:.6g})")
+        raise InvalidInput("normals", "not_unit", f"normal of contact {int(bad[-1])} is not a unit vector "
+                           f"(length {norms[tuple(bad)]:.6g})", contact=int(bad[-1]), length=float(norms[tuple(bad)]))
     n = n / norms[..., None]
 
     if isinstance(model, (list, tuple)):
         if len(model) != k:
-            raise ValueError(f"got {len(model)} contact models for {k} contacts")
+            raise InvalidInput("model", "shape", f"got {len(model)} contact models for {k} contacts")
         models = tuple(parse_model(m) for m in model)
     else:
         models = (parse_model(model),) * k
@@ -261,14 +269,18 @@ def make_grasp(
     mu = _broadcast(friction, (N, k), "friction")
     gamma = _broadcast(torsional_friction, (N, k), "torsional_friction")
     if not (np.isfinite(mu).all() and np.isfinite(gamma).all()):
-        raise ValueError("friction coefficients must be finite")
+        raise InvalidInput("friction" if not np.isfinite(mu).all() else "torsional_friction", "not_finite",
+                           "friction coefficients must be finite")
     if np.any(mu < 0):
-        raise ValueError("friction must be non-negative")
+        raise InvalidInput("friction", "out_of_range", "friction must be non-negative",
+                           contact=int(np.argwhere(mu < 0)[0][-1]))
     if np.any(gamma < 0):
-        raise ValueError("torsional_friction must be non-negative")
+        raise InvalidInput("torsional_friction", "out_of_range", "torsional_friction must be non-negative",
+                           contact=int(np.argwhere(gamma < 0)[0][-1]))
     for i, m in enumerate(models):
         if m is ContactModel.SOFT and np.any(gamma[:, i] <= 0):
-            raise ValueError(f"soft-finger contact {i} needs torsional_friction > 0")
+            raise InvalidInput("torsional_friction", "out_of_range",
+                               f"soft-finger contact {i} needs torsional_friction > 0", contact=i)
 
     tang = None
     if tangents is not None:
@@ -281,5 +293,7 @@ def make_grasp(
     c = _broadcast(np.zeros(d) if center is None else center, (N, d), "center")
     rho = _broadcast(torque_scale, (N,), "torque_scale")
     if not (np.isfinite(c).all() and np.isfinite(rho).all()) or np.any(rho <= 0):
-        raise ValueError("center must be finite and torque_scale positive")
+        field = "center" if not np.isfinite(c).all() else "torque_scale"
+        reason = "out_of_range" if np.isfinite(c).all() and np.isfinite(rho).all() else "not_finite"
+        raise InvalidInput(field, reason, "center must be finite and torque_scale positive")
     return Grasp(p, n, frames, mu, gamma, models, c, rho, single)

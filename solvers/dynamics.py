@@ -31,6 +31,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from graspq.errors import InvalidInput
+
 from .rotations import is_rotation
 
 STANDARD_GRAVITY = 9.81
@@ -51,15 +53,15 @@ class RigidBody:
         inertia = np.asarray(self.inertia, dtype=float)
         com = np.asarray(self.center_of_mass, dtype=float)
         if not (np.isfinite(m) and m > 0):
-            raise ValueError(f"mass must be positive and finite, got {self.mass!r}")
+            raise InvalidInput("mass", "out_of_range", f"must be positive and finite, got {self.mass!r}")
         if inertia.shape != (3, 3) or not np.isfinite(inertia).all():
-            raise ValueError(f"inertia must be a finite 3x3 matrix, got shape {inertia.shape}")
+            raise InvalidInput("inertia", "shape", f"must be a finite 3x3 matrix, got shape {inertia.shape}")
         if not np.allclose(inertia, inertia.T, rtol=1e-9, atol=1e-12 * max(np.abs(inertia).max(), 1e-300)):
-            raise ValueError("inertia must be symmetric")
+            raise InvalidInput("inertia", "not_symmetric", "must be symmetric")
         if np.linalg.eigvalsh(inertia).min() < -1e-9 * max(np.abs(inertia).max(), 1e-300):
-            raise ValueError("inertia must be positive semidefinite")
+            raise InvalidInput("inertia", "not_positive_semidefinite", "must be positive semidefinite")
         if com.shape != (3,) or not np.isfinite(com).all():
-            raise ValueError(f"center_of_mass must have 3 finite numbers, got shape {com.shape}")
+            raise InvalidInput("center_of_mass", "shape", f"must have 3 finite numbers, got shape {com.shape}")
         object.__setattr__(self, "mass", m)
         object.__setattr__(self, "inertia", inertia)
         object.__setattr__(self, "center_of_mass", com)
@@ -88,11 +90,12 @@ class MotionState:
             v = default if getattr(self, name) is None else np.asarray(getattr(self, name), dtype=float)
             tail = (3, 3) if name == "rotation" else (3,)
             if v.shape[-len(tail):] != tail or v.ndim > len(tail) + 1 or not np.isfinite(v).all():
-                raise ValueError(f"{name} must be finite with shape {tail} or (T, *{tail}), got {v.shape}")
+                raise InvalidInput(name, "shape" if np.isfinite(v).all() else "not_finite",
+                                   f"must be finite with shape {tail} or (T, *{tail}), got {v.shape}")
             object.__setattr__(self, name, v)
         R = self.rotation
         if not is_rotation(R).all():
-            raise ValueError("rotation must be a proper rotation matrix (R^T R = I, det R = 1)")
+            raise InvalidInput("rotation", "not_rotation", "must be a proper rotation matrix (R^T R = I, det R = 1)")
 
 
 def spatial_inertia(mass: float, inertia: np.ndarray) -> np.ndarray:
@@ -193,19 +196,20 @@ def acceleration_wrench_rate(body: RigidBody, rotation: np.ndarray, direction, c
     """
     d = np.asarray(direction, dtype=float)
     if d.shape not in ((3,), (6,)) or not np.isfinite(d).all():
-        raise ValueError(f"direction must have 3 (linear) or 6 (linear; angular) finite entries, got {d.shape}")
+        raise InvalidInput("direction", "shape", f"must have 3 (linear) or 6 (linear; angular) finite entries, "
+                           f"got {d.shape}")
     lin = d[:3]
     if d.shape == (3,):
         big = np.abs(lin).max()
         if big == 0:
-            raise ValueError("direction must not be the zero vector")
+            raise InvalidInput("direction", "zero", "must not be the zero vector")
         lin = lin / big  # first, so that the norm of a huge or tiny direction stays finite
         lin = lin / np.linalg.norm(lin)
         ang = np.zeros(3)
     else:
         ang = d[3:]
         if not (np.linalg.norm(lin) > 0 or np.linalg.norm(ang) > 0):
-            raise ValueError("direction must not be the zero vector")
+            raise InvalidInput("direction", "zero", "must not be the zero vector")
     R = np.asarray(rotation, dtype=float)
     # F_os is affine in (a, alpha) with slope M_o; gravity and omega x I omega are the offset
     rate = np.concatenate([body.mass * (R.T @ lin), body.inertia @ (R.T @ ang)])

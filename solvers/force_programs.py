@@ -35,6 +35,8 @@ from typing import Callable
 
 import numpy as np
 
+from graspq.errors import InvalidInput
+
 from .contacts import ContactModel, Grasp
 from .grasp_map import ForceLayout
 from .program import ConvexProgram
@@ -64,9 +66,10 @@ def forces_program(G: np.ndarray, layout: ForceLayout, mu: np.ndarray, gamma: np
     use a nonzero value (the sparsity pattern for a persistent solver).
     """
     if objective not in OBJECTIVES and objective not in ("closure", "max_load", "torque_scaling"):
-        raise ValueError(f"unknown objective {objective!r}; expected one of {OBJECTIVES}")
+        raise InvalidInput("objective", "unknown_objective",
+                           f"unknown objective {objective!r}; expected one of {OBJECTIVES}")
     if cone not in CONES:
-        raise ValueError(f"unknown cone {cone!r}; expected one of {CONES}")
+        raise InvalidInput("cone", "unknown_cone", f"unknown cone {cone!r}; expected one of {CONES}")
     nf = layout.size
     aux = objective in _AUX
     n_env = 0 if env is None else env.shape[1]

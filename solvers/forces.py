@@ -23,6 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from graspq.errors import InvalidInput
+
 from . import dispatch
 from .backends.highs_backend import INF, solve_lp
 from .cones import cone_support_min, primitive_wrenches
@@ -92,10 +94,10 @@ def normal_force_bounds(grasp: Grasp, max_normal_force) -> np.ndarray:
     """``max_normal_force`` as an array: one bound for every contact, or one per contact (N)."""
     f_max = np.asarray(max_normal_force, dtype=float)
     if f_max.ndim > 1 or (f_max.ndim == 1 and len(f_max) != grasp.num_contacts):
-        raise ValueError(f"max_normal_force must be one number or one per contact "
-                         f"({grasp.num_contacts}), got shape {f_max.shape}")
+        raise InvalidInput("max_normal_force", "shape", f"must be one number or one per contact "
+                           f"({grasp.num_contacts}), got shape {f_max.shape}")
     if not (np.isfinite(f_max).all() and (f_max > 0).all()):
-        raise ValueError("max_normal_force must be positive and finite")
+        raise InvalidInput("max_normal_force", "out_of_range", "must be positive and finite")
     return f_max
 
 
@@ -129,24 +131,25 @@ def optimal_forces(grasp: Grasp, wrenches, objective: str = "min_normal_sum",
     for one grasp, and a list over grasps of such lists for a batch.
     """
     if objective not in OBJECTIVES:
-        raise ValueError(f"unknown objective {objective!r}; expected one of {OBJECTIVES}")
+        raise InvalidInput("objective", "unknown_objective",
+                           f"unknown objective {objective!r}; expected one of {OBJECTIVES}")
     if cone not in CONES:
-        raise ValueError(f"unknown cone {cone!r}; expected one of {CONES}")
+        raise InvalidInput("cone", "unknown_cone", f"unknown cone {cone!r}; expected one of {CONES}")
     if objective == "max_margin" and max_normal_force is None:
-        raise ValueError("objective 'max_margin' needs max_normal_force: the margin grows "
-                         "without bound with the internal force")
+        raise InvalidInput("max_normal_force", "required", "objective 'max_margin' needs max_normal_force: "
+                           "the margin grows without bound with the internal force")
     if max_normal_force is not None:
         max_normal_force = normal_force_bounds(grasp, max_normal_force)
     if cone != "exact" and not (isinstance(m, (int, np.integer)) and m >= 3):
-        raise ValueError(f"cone_edges must be an integer of at least 3, got {m!r}")
+        raise InvalidInput("m", "out_of_range", f"cone_edges must be an integer of at least 3, got {m!r}")
     W = np.asarray(wrenches, dtype=float)
     one_wrench = W.ndim == 1
     W = np.atleast_2d(W)
     D = grasp.wrench_dim
     if W.shape[-1] != D or W.ndim != 2:
-        raise ValueError(f"external wrenches must have {D} entries each, got shape {W.shape}")
+        raise InvalidInput("wrenches", "shape", f"external wrenches must have {D} entries each, got shape {W.shape}")
     if not np.isfinite(W).all():
-        raise ValueError("external wrenches must be finite")
+        raise InvalidInput("wrenches", "not_finite", "external wrenches must be finite")
     chosen = dispatch.choose("optimal_forces", backend, cones=cone == "exact", quadratic=objective == "min_norm")
     solve = dispatch.solver("optimal_forces", f"qpsolvers:{qp_solver}" if chosen == "qpsolvers" else chosen)
     env_points, env_normals = _environment(environment, grasp.dim)
@@ -199,10 +202,11 @@ def _environment(environment, dim: int):
     try:
         points, normals = (np.asarray(a, dtype=float) for a in environment)
     except (TypeError, ValueError):
-        raise ValueError("environment must be a pair (points, normals) of (n_e, d) arrays") from None
+        raise InvalidInput("environment", "shape",
+                           "must be a pair (points, normals) of (n_e, d) arrays") from None
     if points.ndim != 2 or points.shape != normals.shape or points.shape[1] != dim or len(points) == 0:
-        raise ValueError(f"environment points and normals must both be (n_e, {dim}) with n_e >= 1, "
-                         f"got {points.shape} and {normals.shape}")
+        raise InvalidInput("environment", "shape", f"environment points and normals must both be (n_e, {dim}) "
+                           f"with n_e >= 1, got {points.shape} and {normals.shape}")
     return points, normals
 
 
@@ -332,17 +336,19 @@ def _torque_limits(hand_jacobian, torque_limits, grasp: Grasp, n_f: int):
     if hand_jacobian is None and torque_limits is None:
         return None, None
     if hand_jacobian is None or torque_limits is None:
-        raise ValueError("joint torque limits need both hand_jacobian and torque_limits")
+        raise InvalidInput("hand_jacobian" if hand_jacobian is None else "torque_limits", "required",
+                           "joint torque limits need both hand_jacobian and torque_limits")
     J = np.asarray(hand_jacobian, dtype=float)
     J = J[None] if J.ndim == 2 else J
     if J.ndim != 3 or J.shape[1] != n_f or J.shape[0] not in (1, grasp.batch_size):
-        raise ValueError(f"hand_jacobian must be (n_f, n_q) with n_f = {n_f} force coordinates "
-                         f"(or one per grasp), got shape {np.shape(hand_jacobian)}")
+        raise InvalidInput("hand_jacobian", "shape", f"hand_jacobian must be (n_f, n_q) with n_f = {n_f} force "
+                           f"coordinates (or one per grasp), got shape {np.shape(hand_jacobian)}")
     tau = np.asarray(torque_limits, dtype=float).reshape(-1)
     if tau.shape != (J.shape[2],):
-        raise ValueError(f"torque_limits must have one limit per joint ({J.shape[2]}), got {tau.shape[0]}")
+        raise InvalidInput("torque_limits", "shape", f"must have one limit per joint ({J.shape[2]}), got {tau.shape[0]}")
     if not (np.isfinite(J).all() and np.isfinite(tau).all() and (tau > 0).all()):
-        raise ValueError("hand_jacobian must be finite and torque_limits positive and finite")
+        raise InvalidInput("hand_jacobian" if not np.isfinite(J).all() else "torque_limits", "out_of_range",
+                           "hand_jacobian must be finite and torque_limits positive and finite")
     Jt = np.broadcast_to(np.swapaxes(J, 1, 2), (grasp.batch_size, J.shape[2], n_f))
     return Jt, tau
 

@@ -32,6 +32,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from graspq.errors import InvalidInput
+
 from .contacts import Grasp, wrench_basis
 from .grasp_map import grasp_map, null_space_basis, svd_rank
 from .kinematics import adjoint_inverse, forward_kinematics, rigid, spatial_jacobian
@@ -74,7 +76,8 @@ def serial_finger(twists, theta, g0=None) -> Finger:
     X = np.asarray(twists, float).reshape(-1, 6)
     th = np.asarray(theta, float).reshape(-1)
     if th.shape[0] != X.shape[0]:
-        raise ValueError(f"a finger with {X.shape[0]} joints needs {X.shape[0]} joint angles, got {th.shape[0]}")
+        raise InvalidInput("theta", "shape", f"a finger with {X.shape[0]} joints needs {X.shape[0]} joint angles, "
+                           f"got {th.shape[0]}")
     g = None if g0 is None else np.asarray(g0, float)
     return Finger(spatial_jacobian(X, th), X, th, g)
 
@@ -83,7 +86,7 @@ def jacobian_finger(jacobian) -> Finger:
     """A finger given by its spatial Jacobian ``(6, n)`` in the palm frame."""
     J = np.asarray(jacobian, float)
     if J.ndim != 2 or J.shape[0] != 6:
-        raise ValueError(f"a finger Jacobian must be 6 x n, got shape {J.shape}")
+        raise InvalidInput("jacobian", "shape", f"a finger Jacobian must be 6 x n, got shape {J.shape}")
     return Finger(J)
 
 
@@ -115,13 +118,13 @@ def hand_jacobian(grasp: Grasp, fingers: list[Finger], object_pose=None, contact
     array([[-1.]])
     """
     if grasp.dim != 3:
-        raise ValueError("hand Jacobians are defined for 3-D grasps")
+        raise InvalidInput("grasp", "dimension", "hand Jacobians are defined for 3-D grasps")
     k = grasp.num_contacts
     owner = np.arange(k) if contact_fingers is None else np.asarray(contact_fingers, int)
     if owner.shape != (k,):
-        raise ValueError(f"contact_fingers must name one finger per contact ({k}), got shape {owner.shape}")
+        raise InvalidInput("contact_fingers", "shape", f"must name one finger per contact ({k}), got shape {owner.shape}")
     if len(fingers) == 0 or owner.min() < 0 or owner.max() >= len(fingers):
-        raise ValueError(f"contact_fingers must be finger indices 0..{len(fingers) - 1}")
+        raise InvalidInput("contact_fingers", "out_of_range", f"must be finger indices 0..{len(fingers) - 1}")
     g_sc = contact_poses(grasp, object_pose, index)
     offsets = np.concatenate([[0], np.cumsum([f.joints for f in fingers])])
     rows = []
@@ -240,7 +243,7 @@ def analyze_hand(grasp: Grasp, fingers: list[Finger], object_pose=None, contact_
     rates); ``singular_values`` are still those of (G^+)^T J_h.
     """
     if grasp.batch_size != 1:
-        raise ValueError("analyze_hand takes one grasp")
+        raise InvalidInput("grasp", "batch", "analyze_hand takes one grasp")
     J = hand_jacobian(grasp, fingers, object_pose, contact_fingers)
     G = grasp_map(grasp)
     G = G[0] if G.ndim == 3 else G

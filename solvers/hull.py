@@ -15,6 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
+from graspq.errors import InvalidInput
+
 HULL_BACKENDS = ("qhull", "enumerate")
 
 
@@ -153,7 +155,7 @@ def hull_facets(points: np.ndarray, backend: str = "qhull", premerge: bool = Tru
         return facets_qhull(points, premerge)
     if backend == "enumerate":
         return facets_enumerate(points)
-    raise ValueError(f"unknown hull backend {backend!r}; expected one of {HULL_BACKENDS}")
+    raise InvalidInput("backend", "unknown_backend", f"unknown hull backend {backend!r}; expected one of {HULL_BACKENDS}")
 
 
 def hull_vertices(points: np.ndarray) -> np.ndarray:

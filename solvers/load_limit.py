@@ -22,6 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from graspq.errors import InvalidInput
+
 from . import dispatch
 from .constraints import constraint_jacobian
 from .contacts import Grasp
@@ -74,25 +76,26 @@ def max_load(grasp: Grasp, w0, w1, max_normal_force, cone: str = "exact", m: int
     ('optimal', 0.19)
     """
     if not grasp.single:
-        raise ValueError("max_load takes one grasp")
+        raise InvalidInput("grasp", "batch", "max_load takes one grasp")
     if cone not in CONES:
-        raise ValueError(f"unknown cone {cone!r}; expected one of {CONES}")
+        raise InvalidInput("cone", "unknown_cone", f"unknown cone {cone!r}; expected one of {CONES}")
     chosen = dispatch.choose("max_load", backend, cones=cone == "exact")
     solve = dispatch.solver("max_load", chosen)
     if cone != "exact" and not (isinstance(m, (int, np.integer)) and m >= 3):
-        raise ValueError(f"cone_edges must be an integer of at least 3, got {m!r}")
+        raise InvalidInput("m", "out_of_range", f"cone_edges must be an integer of at least 3, got {m!r}")
     if max_normal_force is None:
-        raise ValueError("max_load needs max_normal_force: without a bound the load grows "
-                         "without limit on a force-closed grasp")
+        raise InvalidInput("max_normal_force", "required", "max_load needs max_normal_force: without a bound "
+                           "the load grows without limit on a force-closed grasp")
     f_max = normal_force_bounds(grasp, max_normal_force)
     D = grasp.wrench_dim
     W0, W1 = np.asarray(w0, dtype=float), np.asarray(w1, dtype=float)
     one = W0.ndim == 1 and W1.ndim == 1
     W0, W1 = np.atleast_2d(W0), np.atleast_2d(W1)
     if W0.shape[-1] != D or W1.shape[-1] != D or W0.ndim != 2 or W1.ndim != 2:
-        raise ValueError(f"w0 and w1 must have {D} entries each, got {W0.shape} and {W1.shape}")
+        raise InvalidInput("w0" if W0.shape[-1] != D or W0.ndim != 2 else "w1", "shape",
+                           f"w0 and w1 must have {D} entries each, got {W0.shape} and {W1.shape}")
     if not (np.isfinite(W0).all() and np.isfinite(W1).all()):
-        raise ValueError("w0 and w1 must be finite")
+        raise InvalidInput("w0" if not np.isfinite(W0).all() else "w1", "not_finite", "w0 and w1 must be finite")
     W0, W1 = np.broadcast_arrays(W0, W1)
 
     env_points, env_normals = _environment(environment, grasp.dim)

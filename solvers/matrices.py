@@ -13,14 +13,16 @@ from __future__ import annotations
 
 import numpy as np
 
+from graspq.errors import InvalidInput
+
 RCOND = 1e-10
 
 
 def require_finite(name: str, *arrays) -> None:
-    """Raise naming ``name`` unless every given array (None skipped) is finite."""
+    """Raise InvalidInput for ``name`` unless every given array (None skipped) is finite."""
     for a in arrays:
         if a is not None and not np.isfinite(a).all():
-            raise ValueError(f"{name}: must be finite")
+            raise InvalidInput(name, "not_finite", "must be finite")
 
 
 def well_conditioned(A: np.ndarray, rcond: float = RCOND) -> np.ndarray:

@@ -18,6 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
+from graspq.errors import InvalidInput
+
 from .hull import hull_facets
 
 SPACES = ("force", "torque")
@@ -34,7 +36,7 @@ def project_wrenches(W: np.ndarray, space: str, dim: int = 3) -> np.ndarray:
            [0.5, 0. , 0. ]])
     """
     if space not in SPACES:
-        raise ValueError(f"space must be one of {SPACES}, got {space!r}")
+        raise InvalidInput("space", "unknown_space", f"must be one of {SPACES}, got {space!r}")
     W = np.asarray(W, dtype=float)
     part = W[:dim] if space == "force" else W[dim:]
     return part.T.copy()

@@ -30,6 +30,8 @@ from math import gamma as gamma_fn, pi
 
 import numpy as np
 
+from graspq.errors import InvalidInput
+
 from .backends.clarabel_backend import solve_clarabel
 from .closure_fast import positive_span_lp, separating_direction
 from .closure_result import CLOSURE_TOL
@@ -439,9 +441,9 @@ def exact_cone_epsilon(grasp: Grasp, rel_gap: float = 0.01, m0: int = 8, m_max: 
     from .cones import contact_wrench_counts
 
     if not (np.isfinite(rel_gap) and rel_gap >= 0):
-        raise ValueError("rel_gap must be a non-negative number")
+        raise InvalidInput("rel_gap", "out_of_range", "must be a non-negative number")
     if not (isinstance(m0, (int, np.integer)) and 3 <= m0 <= m_max):
-        raise ValueError(f"m0 must be an integer from 3 to m_max ({m_max})")
+        raise InvalidInput("m0", "out_of_range", f"must be an integer from 3 to m_max ({m_max})")
     N = grasp.batch_size
     lower, upper = np.zeros(N), np.full(N, np.inf)
     edges = np.full(N, m0)

@@ -15,6 +15,8 @@ import time
 import cvxpy as cp
 import numpy as np
 
+from graspq.errors import InvalidInput
+
 from .closure_result import blank_closure, closure_result, cone_certificate, cone_span
 from .cones import frictionless_wrenches, primitive_wrenches
 from .contacts import ContactModel, Grasp
@@ -111,7 +113,7 @@ def optimal_forces_cvxpy(grasp: Grasp, g: int, w: np.ndarray, objective: str,
                 weights[layout.torsion(i)] = 1.0 / grasp.torque_scale[g]
         goal = cp.Minimize(cp.sum_squares(cp.multiply(weights, f)))
     else:
-        raise ValueError(f"unknown objective {objective!r}")
+        raise InvalidInput("objective", "unknown_objective", f"unknown objective {objective!r}")
     prob = cp.Problem(goal, cons)
     status, ms, detail = solve(prob)
     if status == "numerical_failure":

@@ -20,6 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from graspq.errors import InvalidInput
+
 from .contacts import tangent_basis
 from .matrices import RCOND, require_finite, solve_where, well_conditioned
 from .rotations import is_rotation
@@ -76,8 +78,8 @@ def _curvature_3x3(Kc, normals, name: str) -> np.ndarray:
     if Kc.shape[-2:] == (2, 2):
         T = tangent_basis(normals)
         return T @ Kc @ np.swapaxes(T, -1, -2)
-    raise ValueError(f"{name}: each curvature must be a 3x3 tangent tensor or a 2x2 form, "
-                     f"got shape {Kc.shape}")
+    raise InvalidInput(name, "shape", f"each curvature must be a 3x3 tangent tensor or a 2x2 form, "
+                       f"got shape {Kc.shape}")
 
 
 def rolling_map(normals, object_curvature, fingertip_curvature, rcond: float = 1e-9):
@@ -166,7 +168,7 @@ def contact_point_stiffness(K_dp, fingertip_positions, contact_positions,
             W0 = np.concatenate([f, np.cross(p - q, f)], axis=-1)
             Kw = Kw + coadjoint_stiffness(W0)
     elif spring_frame != "fixed":
-        raise ValueError(f"spring_frame: must be 'body' or 'fixed', got {spring_frame!r}")
+        raise InvalidInput("spring_frame", "unknown_frame", f"must be 'body' or 'fixed', got {spring_frame!r}")
     P = np.broadcast_to(np.eye(6), Kw.shape).copy()
     P[..., 3:, :3] = -skew(p - q)
     return P @ Kw @ np.swapaxes(P, -1, -2)
@@ -288,18 +290,19 @@ def rolling_contact_stiffness(
     K_dp = np.asarray(finger_stiffness, dtype=float)
     q = np.asarray(fingertip_positions, dtype=float)
     if p.ndim < 2 or p.shape[-1] != 3:
-        raise ValueError(f"contact_positions: must be (..., k, 3), got shape {p.shape}")
+        raise InvalidInput("contact_positions", "shape", f"must be (..., k, 3), got shape {p.shape}")
     for name, a, shape in (("normals", n, p.shape), ("forces", f, p.shape),
                            ("fingertip_positions", q, p.shape),
                            ("finger_stiffness", K_dp, p.shape[:-1] + (6, 6))):
         if a.shape != shape:
-            raise ValueError(f"{name}: must have shape {shape}, got {a.shape}")
+            raise InvalidInput(name, "shape", f"must have shape {shape}, got {a.shape}")
         require_finite(name, a)
     require_finite("contact_positions", p)
-    if np.any(np.abs(np.linalg.norm(n, axis=-1) - 1.0) > 1e-6):
-        raise ValueError("normals: must be unit vectors")
+    not_unit = np.abs(np.linalg.norm(n, axis=-1) - 1.0) > 1e-6
+    if np.any(not_unit):
+        raise InvalidInput("normals", "not_unit", "must be unit vectors", contact=int(np.argwhere(not_unit)[0][-1]))
     if object_frame not in ("body", "fixed"):
-        raise ValueError(f"object_frame: must be 'body' or 'fixed', got {object_frame!r}")
+        raise InvalidInput("object_frame", "unknown_frame", f"must be 'body' or 'fixed', got {object_frame!r}")
     c = np.zeros(p.shape[:-2] + (3,)) if center is None else np.broadcast_to(
         np.asarray(center, dtype=float), p.shape[:-2] + (3,))
     require_finite("center", c)
@@ -311,10 +314,11 @@ def rolling_contact_stiffness(
     if fingertip_rotations is not None:
         Rf = np.asarray(fingertip_rotations, dtype=float)
         if Rf.shape != p.shape + (3,):
-            raise ValueError(f"fingertip_rotations: must have shape {p.shape + (3,)}, "
-                             f"got {Rf.shape}")
-        if not is_rotation(Rf).all():
-            raise ValueError("fingertip_rotations: must be rotation matrices")
+            raise InvalidInput("fingertip_rotations", "shape", f"must have shape {p.shape + (3,)}, got {Rf.shape}")
+        proper = is_rotation(Rf)
+        if not proper.all():
+            raise InvalidInput("fingertip_rotations", "not_rotation", "must be rotation matrices",
+                               contact=int(np.argwhere(~proper)[0][-1]))
     else:
         Rf = None
 

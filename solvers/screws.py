@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from graspq.errors import InvalidInput
+
 
 def skew(w: np.ndarray) -> np.ndarray:
     """The 3x3 matrix ``w^`` with ``w^ x = w x x`` (cross product).
@@ -72,7 +74,7 @@ def wrench_transform(p: np.ndarray, R: np.ndarray) -> np.ndarray:
         T[..., 2, :2] = cross2(p[..., None, :], np.swapaxes(R, -1, -2))
         T[..., 2, 2] = 1.0
         return T
-    raise ValueError(f"positions must have 2 or 3 coordinates, got {d}")
+    raise InvalidInput("p", "shape", f"positions must have 2 or 3 coordinates, got {d}")
 
 
 def torque_scaling(dim: int, torque_scale: np.ndarray) -> np.ndarray:

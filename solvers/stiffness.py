@@ -23,6 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from graspq.errors import InvalidInput
+
 from .matrices import RCOND, require_finite, solve_where, well_conditioned
 from .screws import skew
 
@@ -75,7 +77,7 @@ def _as_square(M, n: int, name: str) -> np.ndarray:
     if M.ndim == 0:
         return M * np.eye(n)
     if M.shape[-1] != n:
-        raise ValueError(f"{name}: expected size {n}, got shape {M.shape}")
+        raise InvalidInput(name, "shape", f"expected size {n}, got shape {M.shape}")
     if M.ndim >= 2 and M.shape[-2] == n:
         return M
     return M[..., None, :] * np.eye(n)
@@ -129,24 +131,24 @@ def effective_contact_stiffness(
     (75.0, True, 'woodbury')
     """
     if (contact_stiffness is None) == (contact_compliance is None):
-        raise ValueError("contact_stiffness: give exactly one of contact_stiffness and "
-                         "contact_compliance")
+        raise InvalidInput("contact_stiffness", "exclusive", "give exactly one of contact_stiffness and "
+                           "contact_compliance")
     if joint_stiffness is not None and joint_compliance is not None:
-        raise ValueError("joint_stiffness: give at most one of joint_stiffness and "
-                         "joint_compliance")
+        raise InvalidInput("joint_stiffness", "exclusive", "give at most one of joint_stiffness and "
+                           "joint_compliance")
     rigid_joints = J_h is None or (joint_stiffness is None and joint_compliance is None)
     if J_h is not None:
         J_h = np.asarray(J_h, dtype=float)
         if J_h.ndim < 2:
-            raise ValueError(f"J_h: must be (..., n_f, n_q), got shape {J_h.shape}")
+            raise InvalidInput("J_h", "shape", f"must be (..., n_f, n_q), got shape {J_h.shape}")
         require_finite("J_h", J_h)
         n_f, n_q = J_h.shape[-2:]
     else:
         src = contact_stiffness if contact_stiffness is not None else contact_compliance
         src = np.asarray(src, dtype=float)
         if src.ndim == 0:
-            raise ValueError("contact_stiffness: a scalar needs J_h (or a matrix) to fix "
-                             "the number of contact coordinates")
+            raise InvalidInput("contact_stiffness" if contact_stiffness is not None else "contact_compliance",
+                               "shape", "a scalar needs J_h (or a matrix) to fix the number of contact coordinates")
         n_f = src.shape[-1]
     Jt = None if J_h is None else np.swapaxes(J_h, -1, -2)
 
@@ -221,12 +223,12 @@ def grasp_stiffness(
     """
     G = np.asarray(G, dtype=float)
     if G.ndim < 2:
-        raise ValueError(f"G: must be (..., D, n_f), got shape {G.shape}")
+        raise InvalidInput("G", "shape", f"must be (..., D, n_f), got shape {G.shape}")
     require_finite("G", G)
     n_f = G.shape[-1]
     if J_h is not None and np.shape(J_h)[-2] != n_f:
-        raise ValueError(f"J_h: must have {n_f} rows (one per contact force coordinate), "
-                         f"got shape {np.shape(J_h)}")
+        raise InvalidInput("J_h", "shape", f"must have {n_f} rows (one per contact force coordinate), "
+                           f"got shape {np.shape(J_h)}")
     cs, cc = contact_stiffness, contact_compliance
     if cs is not None and np.ndim(cs) == 0:
         cs = np.full(n_f, float(cs))

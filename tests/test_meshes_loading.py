@@ -341,7 +341,7 @@ def _error(source, **kw) -> MeshError:
     err = info.value
     assert isinstance(err, ValueError)
     assert str(err).startswith(f"{err.field}: ") and len(err.message) > 10
-    assert err.to_dict()["reason"] == err.reason
+    assert err.as_dict()["reason"] == err.reason
     return err
 
 

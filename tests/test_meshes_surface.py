@@ -16,6 +16,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
+from graspq.errors import InvalidInput
 from graspq.meshes import (
     available_ray_engines,
     cast_rays,
@@ -146,8 +147,9 @@ def test_smooth_normals_and_shapes():
         closest_points(m, [[0.0, 0.0]])
     with pytest.raises(ValueError):
         closest_points(m, [[np.nan, 0.0, 0.0]])
-    with pytest.raises(TypeError):
+    with pytest.raises(InvalidInput) as info:  # the core's one error type, naming the argument
         closest_points("not a mesh", [[0.0, 0.0, 0.0]])
+    assert info.value.field == "mesh" and info.value.reason == "type"
 
 
 # ------------------------------------------------------------------------------ rays

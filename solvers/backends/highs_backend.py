@@ -9,6 +9,8 @@ import time
 import highspy
 import numpy as np
 
+from graspq.errors import InvalidInput
+
 from ..program import ConvexProgram, Solution
 
 _local = threading.local()
@@ -89,7 +91,7 @@ def solve_lp(c, A, row_lo, row_hi, col_lo, col_hi, time_limit: float = 10.0):
 def solve_highs(program: ConvexProgram, time_limit: float = 10.0) -> Solution:
     """Solve the linear program (no cones, no quadratic term) with free variables."""
     if program.has_cones or program.p is not None:
-        raise ValueError("HiGHS backend solves linear programs only")
+        raise InvalidInput("program", "unsupported", "HiGHS backend solves linear programs only")
     A = np.vstack([program.A_eq, program.A_in])
     n_eq = len(program.b_eq)
     lo = np.concatenate([program.b_eq, np.full(len(program.b_in), -INF)])

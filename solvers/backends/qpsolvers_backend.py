@@ -12,6 +12,8 @@ import numpy as np
 import qpsolvers
 import scipy.sparse as sp
 
+from graspq.errors import InvalidInput
+
 from ..program import ConvexProgram, Solution
 
 # Tight settings per solver: defaults of first-order solvers are around 1e-3.
@@ -29,9 +31,11 @@ def available_qp_solvers() -> list[str]:
 
 def solve_qpsolvers(program: ConvexProgram, solver: str = "osqp", tol: float = 1e-7) -> Solution:
     if program.has_cones:
-        raise ValueError("qpsolvers backend takes linear constraints only")
+        raise InvalidInput("program", "unsupported", "qpsolvers backend takes linear constraints only")
     if solver not in qpsolvers.available_solvers:
-        raise ValueError(f"QP solver {solver!r} is not installed; available: {available_qp_solvers()}")
+        raise InvalidInput("qp_solver", "not_installed",
+                           f"QP solver {solver!r} is not installed; available: {available_qp_solvers()}",
+                           available=available_qp_solvers())
     t0 = time.perf_counter()
     n = program.n
     p = program.p if program.p is not None else np.zeros(n)
