@@ -341,18 +341,16 @@ def rolling_contact_stiffness(
     K_geo = K - K0
 
     status, message = "ok", ""
-    if curvature_singular.any():
-        idx = np.argwhere(curvature_singular)[0]
-        status = "singular_relative_curvature"
-        message = (f"contact {int(idx[-1])}: the relative curvature K_o + K_f is not "
-                   "positive definite on the tangent plane, so rolling does not determine "
-                   "where the contact point moves")
-    elif xi_singular.any():
-        idx = np.argwhere(xi_singular)[0]
-        status = "singular_xi_dp"
-        message = (f"contact {int(idx[-1])}: Xi_dp is not invertible, so the fingertip's "
-                   "rotation is not determined by its spring and the contact (for example "
-                   "no rotational stiffness about the contact normal)")
+    for singular, code, why in (
+            (curvature_singular, "singular_relative_curvature",
+             "the relative curvature K_o + K_f is not positive definite on the tangent plane, so "
+             "rolling does not determine where the contact point moves"),
+            (xi_singular, "singular_xi_dp",
+             "Xi_dp is not invertible, so the fingertip's rotation is not determined by its spring "
+             "and the contact (for example no rotational stiffness about the contact normal)")):
+        if singular.any():  # the first problem of a batch, curvature first
+            status, message = code, f"contact {int(np.argwhere(singular)[0][-1])}: {why}"
+            break
     return RollingStiffnessResult(
         K=K, K_contacts=K_i, K_geometric=K_geo, Gamma=Gamma, Xi_dp=Xi_dp, Xi_obj=Xi_obj,
         fingertip_rotation=M, ok=ok, xi_singular=xi_singular,
