@@ -152,7 +152,7 @@ def optimal_forces(grasp: Grasp, wrenches, objective: str = "min_normal_sum",
         raise InvalidInput("wrenches", "not_finite", "external wrenches must be finite")
     chosen = dispatch.choose("optimal_forces", backend, cones=cone == "exact", quadratic=objective == "min_norm")
     solve = dispatch.solver("optimal_forces", f"qpsolvers:{qp_solver}" if chosen == "qpsolvers" else chosen)
-    env_points, env_normals = _environment(environment, grasp.dim)
+    env_points, env_normals = environment_contacts(environment, grasp.dim)
     n_env = 0 if env_points is None else len(env_points)
 
     G_all = grasp_map(grasp)
@@ -161,7 +161,7 @@ def optimal_forces(grasp: Grasp, wrenches, objective: str = "min_normal_sum",
     key = ("forces", grasp.models, grasp.dim, objective, max_normal_force is not None, cone, m, n_env)
     structure = lambda: structure_program(layout, D, objective, max_normal_force is not None, cone, m,  # noqa: E731
                                           n_env)
-    Jt_all, tau_max = _torque_limits(hand_jacobian, torque_limits, grasp, layout.size)
+    Jt_all, tau_max = torque_limit_inputs(hand_jacobian, torque_limits, grasp, layout.size)
     n_q = 0 if tau_max is None else len(tau_max)
     if n_q:
         key = key + ("joint_torques", n_q)
@@ -195,7 +195,7 @@ def optimal_forces(grasp: Grasp, wrenches, objective: str = "min_normal_sum",
     return [r[0] for r in out] if one_wrench else out
 
 
-def _environment(environment, dim: int):
+def environment_contacts(environment, dim: int):
     """``(points, normals)`` of the environment contacts as (n_e, dim) arrays, or Nones."""
     if environment is None:
         return None, None
@@ -331,7 +331,7 @@ class TorqueLimitReport:
     forces: np.ndarray | None
 
 
-def _torque_limits(hand_jacobian, torque_limits, grasp: Grasp, n_f: int):
+def torque_limit_inputs(hand_jacobian, torque_limits, grasp: Grasp, n_f: int):
     """``(J_h^T per grasp (N, n_q, n_f), tau_max (n_q,))`` validated, or ``(None, None)``."""
     if hand_jacobian is None and torque_limits is None:
         return None, None

@@ -28,7 +28,7 @@ from . import dispatch
 from .constraints import constraint_jacobian
 from .contacts import Grasp
 from .force_programs import CONES, ForceProblem, structure_program
-from .forces import _environment, _torque_limits, normal_force_bounds
+from .forces import environment_contacts, normal_force_bounds, torque_limit_inputs
 from .grasp_map import force_layout, grasp_map
 from .screws import torque_scaling
 
@@ -98,7 +98,7 @@ def max_load(grasp: Grasp, w0, w1, max_normal_force, cone: str = "exact", m: int
         raise InvalidInput("w0" if not np.isfinite(W0).all() else "w1", "not_finite", "w0 and w1 must be finite")
     W0, W1 = np.broadcast_arrays(W0, W1)
 
-    env_points, env_normals = _environment(environment, grasp.dim)
+    env_points, env_normals = environment_contacts(environment, grasp.dim)
     n_env = 0 if env_points is None else len(env_points)
     G = grasp_map(grasp)
     rho = float(grasp.torque_scale[0])
@@ -106,7 +106,7 @@ def max_load(grasp: Grasp, w0, w1, max_normal_force, cone: str = "exact", m: int
     J_f = None if not n_env else constraint_jacobian(env_points, env_normals, grasp.center[0], rho)
     env = None if J_f is None else J_f.T
     layout = force_layout(grasp.models, grasp.dim)
-    Jt, tau_max = _torque_limits(hand_jacobian, torque_limits, grasp, layout.size)
+    Jt, tau_max = torque_limit_inputs(hand_jacobian, torque_limits, grasp, layout.size)
     n_q = 0 if tau_max is None else len(tau_max)
     torques = {} if Jt is None else {"joint_torques": Jt[0], "torque_limits": tau_max}
     key = ("max_load", grasp.models, grasp.dim, cone, m, n_env, n_q)
