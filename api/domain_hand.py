@@ -17,12 +17,8 @@ from graspq.meshes.surface import (
     principal_curvatures,
 )
 from graspq.solvers import hand as H
-from graspq.solvers.stiffness import (
-    curvature_tensor,
-    grasp_stiffness,
-    rolling_contact_stiffness,
-    sphere_curvature,
-)
+from graspq.solvers.rolling_stiffness import curvature_tensor, rolling_contact_stiffness, sphere_curvature
+from graspq.solvers.stiffness import grasp_stiffness
 
 from . import pipeline as P
 from . import schemas_hand as SH

@@ -24,7 +24,7 @@ def quality_measures(grasp: solvers.Grasp, m: int, wanted: set[str] | frozenset[
     ``status`` is then time_limit). ``known``: measures already computed for the batch
     (by synthesis), reported as they are.
 
-    Values are numpy scalars and arrays; :func:`api.analyze._plain` makes them JSON.
+    Values are numpy scalars and arrays; :func:`graspq.api.output.plain` makes them JSON.
     """
     ev = Evaluation(_registry_order(wanted), grasp, cone_edges=m, time_limit=time_limit,
                     known={k: v for k, v in (known or {}).items() if k in wanted}, timings=timings)

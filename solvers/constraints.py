@@ -13,9 +13,9 @@ Equilibrium with the hand's forces f is
 
     G f + J_f^T sigma = -w,     sigma >= 0.
 
-The issue's (paper's) ``Q_s F_s - J_f^T sigma`` writes the same term with the surface
-gradient pointing away from the object; GraspQ takes J_f's rows along the inward
-normals so that sigma >= 0 pushes.
+The multi-robot manipulation form ``Q_s F_s - J_f^T sigma`` writes the same term with
+the surface gradient pointing away from the object; GraspQ takes J_f's rows along the
+inward normals so that sigma >= 0 pushes.
 
 The allowed motions J_p are an orthonormal basis (rows) of null(J_f): the twists that
 keep every environment contact on its surface (sliding along it), with
@@ -28,6 +28,8 @@ The split is orthogonal in the scaled coordinates [f; tau / rho].
 from __future__ import annotations
 
 import numpy as np
+
+from graspq.errors import InvalidInput
 
 from .contacts import make_grasp
 from .grasp_map import grasp_map, svd_rank
@@ -46,7 +48,7 @@ def constraint_jacobian(points, normals, center=None, torque_scale: float = 1.0)
     """
     env = make_grasp(points, normals, model="frictionless", center=center, torque_scale=torque_scale)
     if not env.single:
-        raise ValueError("environment points and normals must be (n_e, d), one set")
+        raise InvalidInput("points", "shape", "environment points and normals must be (n_e, d), one set")
     return grasp_map(env).T.copy()
 
 

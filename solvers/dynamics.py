@@ -8,8 +8,8 @@ written in the object frame O (the frame of the contacts),
     M_o = [[m I_3, 0], [0, I]],   C_o(omega) = [[0, 0], [0, omega^ I]],   G_o = [-m g; 0],
 
 with v = [v_com; omega] and v_dot = [a_com; alpha], is the wrench F_os that the
-contacts (and the environment) must apply to the object. It is the issue's
-``M_o v_dot_o + C_o v_o + G_o = Q_s F_s - J_f^T sigma`` (see :mod:`solvers.constraints`
+contacts (and the environment) must apply to the object. In multi-robot manipulation
+it reads ``M_o v_dot_o + C_o v_o + G_o = Q_s F_s - J_f^T sigma`` (see :mod:`solvers.constraints`
 for the environment term). Holding still, F_os = [-m g; 0]: the contacts carry the
 weight. In GraspQ's convention the *external* wrench balanced by ``G f = -w`` is
 ``w = -F_os`` (gravity plus the d'Alembert inertia wrench), with torques about the
@@ -31,6 +31,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from graspq.errors import InvalidInput
+
+from .rotations import is_rotation
+
 STANDARD_GRAVITY = 9.81
 """m/s^2; the default gravity vector is [0, 0, -9.81] in the world frame."""
 
@@ -49,15 +53,15 @@ class RigidBody:
         inertia = np.asarray(self.inertia, dtype=float)
         com = np.asarray(self.center_of_mass, dtype=float)
         if not (np.isfinite(m) and m > 0):
-            raise ValueError(f"mass must be positive and finite, got {self.mass!r}")
+            raise InvalidInput("mass", "out_of_range", f"must be positive and finite, got {self.mass!r}")
         if inertia.shape != (3, 3) or not np.isfinite(inertia).all():
-            raise ValueError(f"inertia must be a finite 3x3 matrix, got shape {inertia.shape}")
+            raise InvalidInput("inertia", "shape", f"must be a finite 3x3 matrix, got shape {inertia.shape}")
         if not np.allclose(inertia, inertia.T, rtol=1e-9, atol=1e-12 * max(np.abs(inertia).max(), 1e-300)):
-            raise ValueError("inertia must be symmetric")
+            raise InvalidInput("inertia", "not_symmetric", "must be symmetric")
         if np.linalg.eigvalsh(inertia).min() < -1e-9 * max(np.abs(inertia).max(), 1e-300):
-            raise ValueError("inertia must be positive semidefinite")
+            raise InvalidInput("inertia", "not_positive_semidefinite", "must be positive semidefinite")
         if com.shape != (3,) or not np.isfinite(com).all():
-            raise ValueError(f"center_of_mass must have 3 finite numbers, got shape {com.shape}")
+            raise InvalidInput("center_of_mass", "shape", f"must have 3 finite numbers, got shape {com.shape}")
         object.__setattr__(self, "mass", m)
         object.__setattr__(self, "inertia", inertia)
         object.__setattr__(self, "center_of_mass", com)
@@ -86,12 +90,12 @@ class MotionState:
             v = default if getattr(self, name) is None else np.asarray(getattr(self, name), dtype=float)
             tail = (3, 3) if name == "rotation" else (3,)
             if v.shape[-len(tail):] != tail or v.ndim > len(tail) + 1 or not np.isfinite(v).all():
-                raise ValueError(f"{name} must be finite with shape {tail} or (T, *{tail}), got {v.shape}")
+                raise InvalidInput(name, "shape" if np.isfinite(v).all() else "not_finite",
+                                   f"must be finite with shape {tail} or (T, *{tail}), got {v.shape}")
             object.__setattr__(self, name, v)
         R = self.rotation
-        if (np.abs(np.swapaxes(R, -1, -2) @ R - np.eye(3)).max() > 1e-6
-                or (np.linalg.det(R) <= 0).any()):
-            raise ValueError("rotation must be a proper rotation matrix (R^T R = I, det R = 1)")
+        if not is_rotation(R).all():
+            raise InvalidInput("rotation", "not_rotation", "must be a proper rotation matrix (R^T R = I, det R = 1)")
 
 
 def spatial_inertia(mass: float, inertia: np.ndarray) -> np.ndarray:
@@ -192,19 +196,20 @@ def acceleration_wrench_rate(body: RigidBody, rotation: np.ndarray, direction, c
     """
     d = np.asarray(direction, dtype=float)
     if d.shape not in ((3,), (6,)) or not np.isfinite(d).all():
-        raise ValueError(f"direction must have 3 (linear) or 6 (linear; angular) finite entries, got {d.shape}")
+        raise InvalidInput("direction", "shape", f"must have 3 (linear) or 6 (linear; angular) finite entries, "
+                           f"got {d.shape}")
     lin = d[:3]
     if d.shape == (3,):
         big = np.abs(lin).max()
         if big == 0:
-            raise ValueError("direction must not be the zero vector")
+            raise InvalidInput("direction", "zero", "must not be the zero vector")
         lin = lin / big  # first, so that the norm of a huge or tiny direction stays finite
         lin = lin / np.linalg.norm(lin)
         ang = np.zeros(3)
     else:
         ang = d[3:]
         if not (np.linalg.norm(lin) > 0 or np.linalg.norm(ang) > 0):
-            raise ValueError("direction must not be the zero vector")
+            raise InvalidInput("direction", "zero", "must not be the zero vector")
     R = np.asarray(rotation, dtype=float)
     # F_os is affine in (a, alpha) with slope M_o; gravity and omega x I omega are the offset
     rate = np.concatenate([body.mass * (R.T @ lin), body.inertia @ (R.T @ ang)])

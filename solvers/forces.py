@@ -23,18 +23,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .backends.clarabel_backend import solve_clarabel
-from .backends.highs_backend import solve_highs
-from .backends.qpsolvers_backend import solve_qpsolvers
-from .cones import cone_support_min
+from graspq.errors import InvalidInput
+
+from . import dispatch
+from .backends.highs_backend import INF, solve_lp
+from .cones import cone_support_min, primitive_wrenches
 from .constraints import allowed_motions, constraint_jacobian, split_wrench
 from .contacts import ContactModel, Grasp
-from .force_programs import CONES, OBJECTIVES, forces_program, structure_program
+from .force_programs import CONES, OBJECTIVES, ForceProblem, structure_program
 from .grasp_map import force_layout, grasp_map, null_space_basis, svd_rank
 from .program import Solution
 from .screws import torque_scaling
 
-FORCE_BACKENDS = ("auto", "clarabel", "highs", "qpsolvers", "cvxpy")
+FORCE_BACKENDS = dispatch.backends("optimal_forces")
 
 
 @dataclass
@@ -89,28 +90,14 @@ class ForceResult:
     torque_limit: TorqueLimitReport | None = None
 
 
-def _pick_backend(backend: str, cone: str, objective: str) -> str:
-    if backend not in FORCE_BACKENDS:
-        raise ValueError(f"unknown backend {backend!r}; expected one of {FORCE_BACKENDS}")
-    if backend != "auto":
-        if cone == "exact" and backend in ("highs", "qpsolvers"):
-            raise ValueError(f"backend {backend!r} cannot solve exact (second-order) cones")
-        if backend == "highs" and objective == "min_norm":
-            raise ValueError("backend 'highs' solves linear objectives only; use qpsolvers for min_norm")
-        return backend
-    if cone == "exact":
-        return "clarabel"
-    return "qpsolvers" if objective == "min_norm" else "highs"
-
-
 def normal_force_bounds(grasp: Grasp, max_normal_force) -> np.ndarray:
     """``max_normal_force`` as an array: one bound for every contact, or one per contact (N)."""
     f_max = np.asarray(max_normal_force, dtype=float)
     if f_max.ndim > 1 or (f_max.ndim == 1 and len(f_max) != grasp.num_contacts):
-        raise ValueError(f"max_normal_force must be one number or one per contact "
-                         f"({grasp.num_contacts}), got shape {f_max.shape}")
+        raise InvalidInput("max_normal_force", "shape", f"must be one number or one per contact "
+                           f"({grasp.num_contacts}), got shape {f_max.shape}")
     if not (np.isfinite(f_max).all() and (f_max > 0).all()):
-        raise ValueError("max_normal_force must be positive and finite")
+        raise InvalidInput("max_normal_force", "out_of_range", "must be positive and finite")
     return f_max
 
 
@@ -144,26 +131,28 @@ def optimal_forces(grasp: Grasp, wrenches, objective: str = "min_normal_sum",
     for one grasp, and a list over grasps of such lists for a batch.
     """
     if objective not in OBJECTIVES:
-        raise ValueError(f"unknown objective {objective!r}; expected one of {OBJECTIVES}")
+        raise InvalidInput("objective", "unknown_objective",
+                           f"unknown objective {objective!r}; expected one of {OBJECTIVES}")
     if cone not in CONES:
-        raise ValueError(f"unknown cone {cone!r}; expected one of {CONES}")
+        raise InvalidInput("cone", "unknown_cone", f"unknown cone {cone!r}; expected one of {CONES}")
     if objective == "max_margin" and max_normal_force is None:
-        raise ValueError("objective 'max_margin' needs max_normal_force: the margin grows "
-                         "without bound with the internal force")
+        raise InvalidInput("max_normal_force", "required", "objective 'max_margin' needs max_normal_force: "
+                           "the margin grows without bound with the internal force")
     if max_normal_force is not None:
         max_normal_force = normal_force_bounds(grasp, max_normal_force)
     if cone != "exact" and not (isinstance(m, (int, np.integer)) and m >= 3):
-        raise ValueError(f"cone_edges must be an integer of at least 3, got {m!r}")
+        raise InvalidInput("m", "out_of_range", f"cone_edges must be an integer of at least 3, got {m!r}")
     W = np.asarray(wrenches, dtype=float)
     one_wrench = W.ndim == 1
     W = np.atleast_2d(W)
     D = grasp.wrench_dim
     if W.shape[-1] != D or W.ndim != 2:
-        raise ValueError(f"external wrenches must have {D} entries each, got shape {W.shape}")
+        raise InvalidInput("wrenches", "shape", f"external wrenches must have {D} entries each, got shape {W.shape}")
     if not np.isfinite(W).all():
-        raise ValueError("external wrenches must be finite")
-    chosen = _pick_backend(backend, cone, objective)
-    env_points, env_normals = _environment(environment, grasp.dim)
+        raise InvalidInput("wrenches", "not_finite", "external wrenches must be finite")
+    chosen = dispatch.choose("optimal_forces", backend, cones=cone == "exact", quadratic=objective == "min_norm")
+    solve = dispatch.solver("optimal_forces", f"qpsolvers:{qp_solver}" if chosen == "qpsolvers" else chosen)
+    env_points, env_normals = environment_contacts(environment, grasp.dim)
     n_env = 0 if env_points is None else len(env_points)
 
     G_all = grasp_map(grasp)
@@ -172,7 +161,7 @@ def optimal_forces(grasp: Grasp, wrenches, objective: str = "min_normal_sum",
     key = ("forces", grasp.models, grasp.dim, objective, max_normal_force is not None, cone, m, n_env)
     structure = lambda: structure_program(layout, D, objective, max_normal_force is not None, cone, m,  # noqa: E731
                                           n_env)
-    Jt_all, tau_max = _torque_limits(hand_jacobian, torque_limits, grasp, layout.size)
+    Jt_all, tau_max = torque_limit_inputs(hand_jacobian, torque_limits, grasp, layout.size)
     n_q = 0 if tau_max is None else len(tau_max)
     if n_q:
         key = key + ("joint_torques", n_q)
@@ -191,32 +180,13 @@ def optimal_forces(grasp: Grasp, wrenches, objective: str = "min_normal_sum",
         per_grasp = []
         for w in W:
             ws = w * scale
-            if chosen == "cvxpy":
-                from .reference import optimal_forces_cvxpy
-                sol = optimal_forces_cvxpy(grasp, g, ws, objective, max_normal_force, cone, m, env=env,
-                                           **torques)
-            else:
-                prog = forces_program(G, layout, grasp.friction[g], grasp.torsion[g],
-                                      float(grasp.torque_scale[g]), ws, objective,
-                                      max_normal_force, cone, m, env=env, **torques)
-                if chosen == "clarabel":
-                    sol = solve_clarabel(prog, key, structure, time_limit)
-                elif chosen == "highs":
-                    sol = solve_highs(prog, time_limit)
-                else:
-                    sol = solve_qpsolvers(prog, qp_solver)
-                    if sol.status == "numerical_failure" and sol.x is None:
-                        feas = forces_program(G, layout, grasp.friction[g], grasp.torsion[g],
-                                              float(grasp.torque_scale[g]), ws, "min_normal_sum",
-                                              max_normal_force, cone, m, env=env, **torques)
-                        if solve_highs(feas, time_limit).status == "infeasible":
-                            sol = Solution("infeasible", None, None, np.inf, sol.solve_ms,
-                                           "infeasible (confirmed by HiGHS)")
+            problem = ForceProblem(grasp, g, G, layout, ws, objective, max_normal_force, cone, m, env=env,
+                                   key=key, structure=structure, **torques)
+            sol = solve(problem, time_limit)
             res = _finish(grasp, g, G, pinv, N, layout, ws, scale, sol, chosen,
                           max_normal_force, cone, m, objective, J_f=J_f)
             if Jt is not None:
-                _add_torques(res, grasp, g, G, layout, ws, Jt, tau_max, max_normal_force, cone, m,
-                             chosen, env, time_limit)
+                _add_torques(res, problem, chosen, time_limit)
             per_grasp.append(res)
         out.append(per_grasp)
     if grasp.single:
@@ -225,17 +195,18 @@ def optimal_forces(grasp: Grasp, wrenches, objective: str = "min_normal_sum",
     return [r[0] for r in out] if one_wrench else out
 
 
-def _environment(environment, dim: int):
+def environment_contacts(environment, dim: int):
     """``(points, normals)`` of the environment contacts as (n_e, dim) arrays, or Nones."""
     if environment is None:
         return None, None
     try:
         points, normals = (np.asarray(a, dtype=float) for a in environment)
     except (TypeError, ValueError):
-        raise ValueError("environment must be a pair (points, normals) of (n_e, d) arrays") from None
+        raise InvalidInput("environment", "shape",
+                           "must be a pair (points, normals) of (n_e, d) arrays") from None
     if points.ndim != 2 or points.shape != normals.shape or points.shape[1] != dim or len(points) == 0:
-        raise ValueError(f"environment points and normals must both be (n_e, {dim}) with n_e >= 1, "
-                         f"got {points.shape} and {normals.shape}")
+        raise InvalidInput("environment", "shape", f"environment points and normals must both be (n_e, {dim}) "
+                           f"with n_e >= 1, got {points.shape} and {normals.shape}")
     return points, normals
 
 
@@ -312,9 +283,6 @@ def _pyramid_certificate(grasp, g, ws, cone, m, J_f=None):
     """For pyramid cones, G f = -w is infeasible exactly when -w is outside the cone
     spanned by the primitive wrenches W. LP (HiGHS): maximise d . w over d in [-1, 1]^D
     with d . w_j >= 0 for every column; a positive optimum is the certificate."""
-    from .backends.highs_backend import INF, solve_lp
-    from .cones import primitive_wrenches
-
     W = primitive_wrenches(grasp.select(g), m, cone)[0]
     if J_f is not None:  # the environment's wrenches join the cone
         W = np.concatenate([W, J_f.T], axis=1)
@@ -363,42 +331,38 @@ class TorqueLimitReport:
     forces: np.ndarray | None
 
 
-def _torque_limits(hand_jacobian, torque_limits, grasp: Grasp, n_f: int):
+def torque_limit_inputs(hand_jacobian, torque_limits, grasp: Grasp, n_f: int):
     """``(J_h^T per grasp (N, n_q, n_f), tau_max (n_q,))`` validated, or ``(None, None)``."""
     if hand_jacobian is None and torque_limits is None:
         return None, None
     if hand_jacobian is None or torque_limits is None:
-        raise ValueError("joint torque limits need both hand_jacobian and torque_limits")
+        raise InvalidInput("hand_jacobian" if hand_jacobian is None else "torque_limits", "required",
+                           "joint torque limits need both hand_jacobian and torque_limits")
     J = np.asarray(hand_jacobian, dtype=float)
     J = J[None] if J.ndim == 2 else J
     if J.ndim != 3 or J.shape[1] != n_f or J.shape[0] not in (1, grasp.batch_size):
-        raise ValueError(f"hand_jacobian must be (n_f, n_q) with n_f = {n_f} force coordinates "
-                         f"(or one per grasp), got shape {np.shape(hand_jacobian)}")
+        raise InvalidInput("hand_jacobian", "shape", f"hand_jacobian must be (n_f, n_q) with n_f = {n_f} force "
+                           f"coordinates (or one per grasp), got shape {np.shape(hand_jacobian)}")
     tau = np.asarray(torque_limits, dtype=float).reshape(-1)
     if tau.shape != (J.shape[2],):
-        raise ValueError(f"torque_limits must have one limit per joint ({J.shape[2]}), got {tau.shape[0]}")
+        raise InvalidInput("torque_limits", "shape", f"must have one limit per joint ({J.shape[2]}), got {tau.shape[0]}")
     if not (np.isfinite(J).all() and np.isfinite(tau).all() and (tau > 0).all()):
-        raise ValueError("hand_jacobian must be finite and torque_limits positive and finite")
+        raise InvalidInput("hand_jacobian" if not np.isfinite(J).all() else "torque_limits", "out_of_range",
+                           "hand_jacobian must be finite and torque_limits positive and finite")
     Jt = np.broadcast_to(np.swapaxes(J, 1, 2), (grasp.batch_size, J.shape[2], n_f))
     return Jt, tau
 
 
-def _add_torques(res: ForceResult, grasp, g, G, layout, ws, Jt, tau_max, f_max, cone, m, backend,
-                 env, time_limit) -> None:
+def _add_torques(res: ForceResult, problem: ForceProblem, backend: str, time_limit: float) -> None:
     """tau = J_h^T f for an optimal result; the :class:`TorqueLimitReport` of an infeasible one."""
+    Jt, tau_max, layout = problem.joint_torques, problem.torque_limits, problem.layout
     if res.contact_forces is not None:
         res.joint_torques = Jt @ res.contact_forces
         return
     if res.status != "infeasible":
         return
-    if backend == "cvxpy" and env is None:
-        from .reference import torque_scaling_cvxpy
-        sol = torque_scaling_cvxpy(grasp, g, ws, Jt, tau_max, f_max, cone, m)
-    else:
-        prog = forces_program(G, layout, grasp.friction[g], grasp.torsion[g],
-                              float(grasp.torque_scale[g]), ws, "torque_scaling", f_max, cone, m,
-                              env=env, joint_torques=Jt, torque_limits=tau_max)
-        sol = solve_clarabel(prog, time_limit=time_limit)
+    scaling = dispatch.solver("torque_scaling", "cvxpy" if backend == "cvxpy" else "clarabel")
+    sol = scaling(problem.with_objective("torque_scaling"), time_limit)
     if sol.status == "infeasible":
         res.torque_limit = TorqueLimitReport("contacts", float("inf"), None, None, None, None)
         return

@@ -22,16 +22,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .backends.clarabel_backend import solve_clarabel
-from .backends.highs_backend import solve_highs
+from graspq.errors import InvalidInput
+
+from . import dispatch
 from .constraints import constraint_jacobian
 from .contacts import Grasp
-from .force_programs import CONES, forces_program, structure_program
-from .forces import _environment, _torque_limits, normal_force_bounds
+from .force_programs import CONES, ForceProblem, structure_program
+from .forces import environment_contacts, normal_force_bounds, torque_limit_inputs
 from .grasp_map import force_layout, grasp_map
 from .screws import torque_scaling
 
-LOAD_BACKENDS = ("auto", "clarabel", "highs", "cvxpy")
+LOAD_BACKENDS = dispatch.backends("max_load")
 
 
 @dataclass
@@ -75,31 +76,29 @@ def max_load(grasp: Grasp, w0, w1, max_normal_force, cone: str = "exact", m: int
     ('optimal', 0.19)
     """
     if not grasp.single:
-        raise ValueError("max_load takes one grasp")
-    if backend not in LOAD_BACKENDS:
-        raise ValueError(f"unknown backend {backend!r}; expected one of {LOAD_BACKENDS}")
+        raise InvalidInput("grasp", "batch", "max_load takes one grasp")
     if cone not in CONES:
-        raise ValueError(f"unknown cone {cone!r}; expected one of {CONES}")
-    if cone == "exact" and backend == "highs":
-        raise ValueError("backend 'highs' cannot solve exact (second-order) cones")
+        raise InvalidInput("cone", "unknown_cone", f"unknown cone {cone!r}; expected one of {CONES}")
+    chosen = dispatch.choose("max_load", backend, cones=cone == "exact")
+    solve = dispatch.solver("max_load", chosen)
     if cone != "exact" and not (isinstance(m, (int, np.integer)) and m >= 3):
-        raise ValueError(f"cone_edges must be an integer of at least 3, got {m!r}")
+        raise InvalidInput("m", "out_of_range", f"cone_edges must be an integer of at least 3, got {m!r}")
     if max_normal_force is None:
-        raise ValueError("max_load needs max_normal_force: without a bound the load grows "
-                         "without limit on a force-closed grasp")
+        raise InvalidInput("max_normal_force", "required", "max_load needs max_normal_force: without a bound "
+                           "the load grows without limit on a force-closed grasp")
     f_max = normal_force_bounds(grasp, max_normal_force)
     D = grasp.wrench_dim
     W0, W1 = np.asarray(w0, dtype=float), np.asarray(w1, dtype=float)
     one = W0.ndim == 1 and W1.ndim == 1
     W0, W1 = np.atleast_2d(W0), np.atleast_2d(W1)
     if W0.shape[-1] != D or W1.shape[-1] != D or W0.ndim != 2 or W1.ndim != 2:
-        raise ValueError(f"w0 and w1 must have {D} entries each, got {W0.shape} and {W1.shape}")
+        raise InvalidInput("w0" if W0.shape[-1] != D or W0.ndim != 2 else "w1", "shape",
+                           f"w0 and w1 must have {D} entries each, got {W0.shape} and {W1.shape}")
     if not (np.isfinite(W0).all() and np.isfinite(W1).all()):
-        raise ValueError("w0 and w1 must be finite")
+        raise InvalidInput("w0" if not np.isfinite(W0).all() else "w1", "not_finite", "w0 and w1 must be finite")
     W0, W1 = np.broadcast_arrays(W0, W1)
-    chosen = backend if backend != "auto" else ("clarabel" if cone == "exact" else "highs")
 
-    env_points, env_normals = _environment(environment, grasp.dim)
+    env_points, env_normals = environment_contacts(environment, grasp.dim)
     n_env = 0 if env_points is None else len(env_points)
     G = grasp_map(grasp)
     rho = float(grasp.torque_scale[0])
@@ -107,7 +106,7 @@ def max_load(grasp: Grasp, w0, w1, max_normal_force, cone: str = "exact", m: int
     J_f = None if not n_env else constraint_jacobian(env_points, env_normals, grasp.center[0], rho)
     env = None if J_f is None else J_f.T
     layout = force_layout(grasp.models, grasp.dim)
-    Jt, tau_max = _torque_limits(hand_jacobian, torque_limits, grasp, layout.size)
+    Jt, tau_max = torque_limit_inputs(hand_jacobian, torque_limits, grasp, layout.size)
     n_q = 0 if tau_max is None else len(tau_max)
     torques = {} if Jt is None else {"joint_torques": Jt[0], "torque_limits": tau_max}
     key = ("max_load", grasp.models, grasp.dim, cone, m, n_env, n_q)
@@ -115,14 +114,9 @@ def max_load(grasp: Grasp, w0, w1, max_normal_force, cone: str = "exact", m: int
     out = []
     for a, b in zip(W0, W1):
         ws0, ws1 = a * scale, b * scale
-        if chosen == "cvxpy":
-            from .reference import max_load_cvxpy
-            sol = max_load_cvxpy(grasp, 0, ws0, ws1, f_max, cone, m, env=env, **torques)
-        else:
-            prog = forces_program(G, layout, grasp.friction[0], grasp.torsion[0], rho, ws0, "max_load",
-                                  f_max, cone, m, env=env, load_rate=ws1, **torques)
-            sol = (solve_clarabel(prog, key, structure, time_limit) if chosen == "clarabel"
-                   else solve_highs(prog, time_limit))
+        problem = ForceProblem(grasp, 0, G, layout, ws0, "max_load", f_max, cone, m, env=env, load_rate=ws1,
+                               key=key, structure=structure, **torques)
+        sol = solve(problem, time_limit)
         out.append(_finish(G, layout, ws0, ws1, scale, J_f, sol, chosen))
     return out[0] if one else out
 

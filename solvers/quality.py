@@ -30,8 +30,11 @@ from math import gamma as gamma_fn, pi
 
 import numpy as np
 
+from graspq.errors import InvalidInput
+
 from .backends.clarabel_backend import solve_clarabel
-from .closure import CLOSURE_TOL, positive_span_lp, separating_direction
+from .closure_fast import positive_span_lp, separating_direction
+from .closure_result import CLOSURE_TOL
 from .cones import primitive_wrenches
 from .contacts import Grasp
 from .grasp_map import numerical_rank
@@ -222,11 +225,6 @@ def nearest_facet(Wg: np.ndarray, backend: str = "qhull"):
         e = f.epsilon()
         return (e, f.nearest()) if e > 0 else (0.0, None)
     return nearest_facet_expanding(Wg, backend)
-
-
-def epsilon_l1_baseline(W: np.ndarray) -> np.ndarray:
-    """The naive method: one scipy ConvexHull per grasp, no screening (for comparison)."""
-    return epsilon_from_facets([hull_facets(Wg.T, "qhull") for Wg in _batch(W)])
 
 
 def hull_distance(W: np.ndarray, time_limit: float = 10.0) -> float:
@@ -443,9 +441,9 @@ def exact_cone_epsilon(grasp: Grasp, rel_gap: float = 0.01, m0: int = 8, m_max: 
     from .cones import contact_wrench_counts
 
     if not (np.isfinite(rel_gap) and rel_gap >= 0):
-        raise ValueError("rel_gap must be a non-negative number")
+        raise InvalidInput("rel_gap", "out_of_range", "must be a non-negative number")
     if not (isinstance(m0, (int, np.integer)) and 3 <= m0 <= m_max):
-        raise ValueError(f"m0 must be an integer from 3 to m_max ({m_max})")
+        raise InvalidInput("m0", "out_of_range", f"must be an integer from 3 to m_max ({m_max})")
     N = grasp.batch_size
     lower, upper = np.zeros(N), np.full(N, np.inf)
     edges = np.full(N, m0)

@@ -145,7 +145,7 @@ CASES = [
          q({"contacts": [CUBE[0], CUBE[1], CUBE[2], CUBE[0]]})),
     Case("point-pushed-from-both-sides", "POST", "/v1/forces", 422, "contacts[1]",
          q({"contacts": [CUBE[0], c(0, normal=[1, 0, 0])], "external_wrenches": W})),
-    Case("tangent-along-normal", "POST", "/v1/quality", 422, "contacts",
+    Case("tangent-along-normal", "POST", "/v1/quality", 422, "contacts[0].tangent",
          q({"contacts": [c(0, tangent=[-2, 0, 0])] + CUBE[1:]})),
     Case("negative-friction-per-contact", "POST", "/v1/quality", 422, "contacts[0].friction",
          q({"contacts": [c(0, friction=-0.1)] + CUBE[1:]})),

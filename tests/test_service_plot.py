@@ -192,7 +192,7 @@ def test_gripper_boxes_at_an_opening(http):
                              json={"gripper": {"type": "parallel_jaw"}, "opening": 0.1}), 422, "opening")
     assert_problem(http.post("/v1/grippers/parallel-jaw/boxes",
                              json={"gripper": {"type": "parallel_jaw", "palm_width": 0.05}, "opening": 0.04}),
-                   422, "gripper")
+                   422, "gripper.palm_width")
 
 
 def test_viewer_page_and_assets_are_served(http):
