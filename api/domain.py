@@ -14,6 +14,7 @@ import numpy as np
 
 from graspq import solvers
 from graspq.errors import InvalidInput
+from graspq.limits import DEFAULTS
 from graspq.meshes.metrics import needs_robust
 from graspq.meshes.ranking import rank_grasps
 from graspq.meshes.synthesis import computed_quality, synthesize_parallel_jaw, synthesize_point_contacts
@@ -44,7 +45,7 @@ def grasp_map(req: S.GraspMapRequest, meshes: MeshSource) -> dict:
     return plain(out)
 
 
-def quality(req: S.QualityRequest, meshes: MeshSource, time_limit: float = 10.0) -> dict:
+def quality(req: S.QualityRequest, meshes: MeshSource, time_limit: float = DEFAULTS.solver_time_limit_s) -> dict:
     """The /v1/quality measures; each closure solver call stops after ``time_limit`` s."""
     t: dict = {}
     t0 = time.perf_counter()
@@ -98,7 +99,7 @@ FORCE_FIELDS = {"objective": "objective", "max_normal_force": "max_normal_force"
                 "environment": "environment", "hand_jacobian": "hand", "torque_limits": "joint_torque_limits"}
 
 
-def forces(req: S.ForcesRequest, meshes: MeshSource, time_limit: float = 10.0) -> dict:
+def forces(req: S.ForcesRequest, meshes: MeshSource, time_limit: float = DEFAULTS.solver_time_limit_s) -> dict:
     """Optimal contact forces; each solver call stops after ``time_limit`` s (status time_limit)."""
     t: dict = {}
     t0 = time.perf_counter()

@@ -25,6 +25,7 @@ import trimesh
 
 from graspq import solvers
 from graspq.errors import InvalidInput
+from graspq.limits import DEFAULTS
 
 
 DISTRIBUTIONS = ("gaussian", "uniform")
@@ -119,7 +120,7 @@ def perturb_contacts(mesh: trimesh.Trimesh, positions: np.ndarray, normals: np.n
 def robust_quality(mesh: trimesh.Trimesh, positions: np.ndarray, normals: np.ndarray,
                    friction, model: str, torsion: Callable[[np.ndarray], np.ndarray],
                    center, torque_scale: float, spec: Perturbation = Perturbation(),
-                   cone_edges: int = 8, seed: int = 0) -> RobustQuality:
+                   cone_edges: int = DEFAULTS.cone_edges, seed: int = 0) -> RobustQuality:
     """Robust epsilon statistics of N candidate contact sets (N, k, 3) on ``mesh``.
 
     ``torsion(mu)`` gives each contact's torsional coefficient from its friction (for

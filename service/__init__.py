@@ -1,1 +1,1 @@
-"""GraspQ's command line and (issue 4) HTTP service, on top of :mod:`solvers` and :mod:`meshes`."""
+"""GraspQ's web layer: the FastAPI app, its routers, middlewares, problem+json errors, the mesh store and settings, on top of :mod:`graspq.api`."""

@@ -18,6 +18,8 @@ margin would say.
 
 from __future__ import annotations
 
+from graspq.limits import DEFAULTS
+
 from . import dispatch
 from .closure_result import EXACT_CLOSURE_TOL, ClosureResult
 from .contacts import Grasp
@@ -25,7 +27,7 @@ from .contacts import Grasp
 __all__ = ["ClosureResult", "force_closure_exact", "force_closure_linear", "form_closure"]
 
 
-def form_closure(grasp: Grasp, backend: str = "highs", time_limit: float = 10.0) -> ClosureResult:
+def form_closure(grasp: Grasp, backend: str = "highs", time_limit: float = DEFAULTS.solver_time_limit_s) -> ClosureResult:
     """Form closure: the frictionless wrenches ``[n_i; (p_i - c) x n_i / rho]`` positively
     span the wrench space (at least 7 contacts in 3-D, 4 in the plane). Backends
     ``highs`` (LP) or ``cvxpy`` (:mod:`solvers.dispatch`).
@@ -39,15 +41,15 @@ def form_closure(grasp: Grasp, backend: str = "highs", time_limit: float = 10.0)
     return dispatch.solver("form_closure", backend)(grasp, time_limit=time_limit)
 
 
-def force_closure_linear(grasp: Grasp, m: int = 8, pyramid: str = "inscribed",
-                         backend: str = "highs", time_limit: float = 10.0) -> ClosureResult:
+def force_closure_linear(grasp: Grasp, m: int = DEFAULTS.cone_edges, pyramid: str = "inscribed",
+                         backend: str = "highs", time_limit: float = DEFAULTS.solver_time_limit_s) -> ClosureResult:
     """Force closure with linearised cones: rank test, then the positive-span LP on
     the primitive wrenches (m-edge pyramids). Margin ``M t*`` in [0, 1]."""
     return dispatch.solver("force_closure_linear", backend)(grasp, m, pyramid, time_limit=time_limit)
 
 
 def force_closure_exact(grasp: Grasp, backend: str = "clarabel", tol: float = EXACT_CLOSURE_TOL,
-                        time_limit: float = 10.0) -> ClosureResult:
+                        time_limit: float = DEFAULTS.solver_time_limit_s) -> ClosureResult:
     """Force closure with the exact cones.
 
     SOCP (Clarabel): max s s.t. G f = 0, every contact margin

@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from graspq.limits import DEFAULTS
+
 from .backends.clarabel_backend import solve_clarabel
 from .backends.highs_backend import INF, solve_lp
 from .closure_result import CLOSURE_TOL, ClosureResult, blank_closure, closure_result, cone_certificate, cone_span
@@ -23,7 +25,7 @@ from .force_programs import forces_program, structure_program
 from .grasp_map import force_layout, grasp_map, left_null_vector, numerical_rank
 
 
-def positive_span_lp(W: np.ndarray, time_limit: float = 10.0):
+def positive_span_lp(W: np.ndarray, time_limit: float = DEFAULTS.solver_time_limit_s):
     """Does the column set W (D, M) contain the origin strictly inside its convex hull?
 
     LP (HiGHS):  max t  s.t.  W (mu + t 1) = 0,  1^T mu + M t <= 1,  mu, t >= 0.
@@ -63,7 +65,7 @@ def separating_direction(W: np.ndarray, y: np.ndarray) -> np.ndarray | None:
     return None
 
 
-def linear_closure_highs(grasp: Grasp, W: np.ndarray, time_limit: float = 10.0) -> ClosureResult:
+def linear_closure_highs(grasp: Grasp, W: np.ndarray, time_limit: float = DEFAULTS.solver_time_limit_s) -> ClosureResult:
     """Rank test, then the positive-span LP, on the wrench sets W (D, M) or (N, D, M)."""
     W = W[None] if W.ndim == 2 else W
     N, D, _ = W.shape
@@ -82,7 +84,7 @@ def linear_closure_highs(grasp: Grasp, W: np.ndarray, time_limit: float = 10.0) 
     return closure_result(grasp, closed, margin, rank, cert, status)
 
 
-def exact_closure_clarabel(grasp: Grasp, tol: float, time_limit: float = 10.0) -> ClosureResult:
+def exact_closure_clarabel(grasp: Grasp, tol: float, time_limit: float = DEFAULTS.solver_time_limit_s) -> ClosureResult:
     """Rank test of the exact cones' span, then the closure SOCP (Clarabel, set up once
     per problem structure): max s s.t. G f = 0, every contact margin >= s >= 0, f_n <= 1."""
     G = grasp_map(grasp)

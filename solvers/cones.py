@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from graspq.errors import InvalidInput
+from graspq.limits import DEFAULTS
 
 from .contacts import ContactModel, Grasp
 from .grasp_map import contact_wrench_maps, force_layout
@@ -21,7 +22,7 @@ from .grasp_map import contact_wrench_maps, force_layout
 PYRAMIDS = ("inscribed", "circumscribed")
 
 
-def friction_cone_edges(mu: float | np.ndarray, m: int = 8, pyramid: str = "inscribed",
+def friction_cone_edges(mu: float | np.ndarray, m: int = DEFAULTS.cone_edges, pyramid: str = "inscribed",
                         dim: int = 3) -> np.ndarray:
     """Edges of the linearised friction cone in contact-frame coordinates.
 
@@ -57,7 +58,7 @@ def contact_wrench_counts(models: tuple[ContactModel, ...], m: int, dim: int) ->
             for c in models]
 
 
-def primitive_wrenches(grasp: Grasp, m: int = 8, pyramid: str = "inscribed") -> np.ndarray:
+def primitive_wrenches(grasp: Grasp, m: int = DEFAULTS.cone_edges, pyramid: str = "inscribed") -> np.ndarray:
     """Primitive contact wrenches ``w_ij = G_i f_ij`` of every contact, stacked as columns.
 
     For a hard contact ``w_ij = [f_ij; (p_i - c) x f_ij / rho]``; a soft contact

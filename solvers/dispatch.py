@@ -34,6 +34,7 @@ from typing import Callable
 import numpy as np
 
 from graspq.errors import InvalidInput
+from graspq.limits import DEFAULTS
 
 from .backends.clarabel_backend import solve_clarabel
 from .backends.highs_backend import solve_highs
@@ -56,37 +57,37 @@ def _reference():
 
 # ------------------------------------------------------------ closure tests
 
-def _form_closure_highs(grasp: Grasp, time_limit: float = 10.0):
+def _form_closure_highs(grasp: Grasp, time_limit: float = DEFAULTS.solver_time_limit_s):
     return linear_closure_highs(grasp, frictionless_wrenches(grasp), time_limit)
 
 
-def _form_closure_cvxpy(grasp: Grasp, time_limit: float = 10.0):
+def _form_closure_cvxpy(grasp: Grasp, time_limit: float = DEFAULTS.solver_time_limit_s):
     return _reference().form_closure_cvxpy(grasp)
 
 
-def _linear_closure_highs(grasp: Grasp, m: int, pyramid: str, time_limit: float = 10.0):
+def _linear_closure_highs(grasp: Grasp, m: int, pyramid: str, time_limit: float = DEFAULTS.solver_time_limit_s):
     return linear_closure_highs(grasp, primitive_wrenches(grasp, m, pyramid), time_limit)
 
 
-def _linear_closure_cvxpy(grasp: Grasp, m: int, pyramid: str, time_limit: float = 10.0):
+def _linear_closure_cvxpy(grasp: Grasp, m: int, pyramid: str, time_limit: float = DEFAULTS.solver_time_limit_s):
     return _reference().force_closure_linear_cvxpy(grasp, m, pyramid)
 
 
-def _exact_closure_cvxpy(grasp: Grasp, tol: float, time_limit: float = 10.0):
+def _exact_closure_cvxpy(grasp: Grasp, tol: float, time_limit: float = DEFAULTS.solver_time_limit_s):
     return _reference().force_closure_exact_cvxpy(grasp, tol)
 
 
 # ------------------------------------------------------------ force programs
 
-def _clarabel(p: ForceProblem, time_limit: float = 10.0) -> Solution:
+def _clarabel(p: ForceProblem, time_limit: float = DEFAULTS.solver_time_limit_s) -> Solution:
     return solve_clarabel(p.program(), p.key, p.structure, time_limit)
 
 
-def _highs(p: ForceProblem, time_limit: float = 10.0) -> Solution:
+def _highs(p: ForceProblem, time_limit: float = DEFAULTS.solver_time_limit_s) -> Solution:
     return solve_highs(p.program(), time_limit)
 
 
-def _qpsolvers(p: ForceProblem, time_limit: float = 10.0, qp_solver: str = DEFAULT_QP_SOLVER) -> Solution:
+def _qpsolvers(p: ForceProblem, time_limit: float = DEFAULTS.solver_time_limit_s, qp_solver: str = DEFAULT_QP_SOLVER) -> Solution:
     sol = solve_qpsolvers(p.program(), qp_solver)
     if sol.status == "numerical_failure" and sol.x is None:
         # qpsolvers does not say why it found nothing: an LP on the same constraints does
@@ -95,17 +96,17 @@ def _qpsolvers(p: ForceProblem, time_limit: float = 10.0, qp_solver: str = DEFAU
     return sol
 
 
-def _forces_cvxpy(p: ForceProblem, time_limit: float = 10.0) -> Solution:
+def _forces_cvxpy(p: ForceProblem, time_limit: float = DEFAULTS.solver_time_limit_s) -> Solution:
     return _reference().optimal_forces_cvxpy(p.grasp, p.g, p.w, p.objective, p.f_max, p.cone, p.m, env=p.env,
                                              joint_torques=p.joint_torques, torque_limits=p.torque_limits)
 
 
-def _torque_scaling_cvxpy(p: ForceProblem, time_limit: float = 10.0) -> Solution:
+def _torque_scaling_cvxpy(p: ForceProblem, time_limit: float = DEFAULTS.solver_time_limit_s) -> Solution:
     return _reference().torque_scaling_cvxpy(p.grasp, p.g, p.w, p.joint_torques, p.torque_limits, p.f_max,
                                              p.cone, p.m, env=p.env)
 
 
-def _max_load_cvxpy(p: ForceProblem, time_limit: float = 10.0) -> Solution:
+def _max_load_cvxpy(p: ForceProblem, time_limit: float = DEFAULTS.solver_time_limit_s) -> Solution:
     return _reference().max_load_cvxpy(p.grasp, p.g, p.w, p.load_rate, p.f_max, p.cone, p.m, env=p.env,
                                        joint_torques=p.joint_torques, torque_limits=p.torque_limits)
 

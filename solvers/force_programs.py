@@ -36,6 +36,7 @@ from typing import Callable
 import numpy as np
 
 from graspq.errors import InvalidInput
+from graspq.limits import DEFAULTS
 
 from .contacts import ContactModel, Grasp
 from .grasp_map import ForceLayout
@@ -49,7 +50,7 @@ _MARGIN = {"max_margin", "closure"}
 
 def forces_program(G: np.ndarray, layout: ForceLayout, mu: np.ndarray, gamma: np.ndarray,
                    rho: float, w: np.ndarray, objective: str, f_max: float | None,
-                   cone: str = "exact", m: int = 8, structural: bool = False,
+                   cone: str = "exact", m: int = DEFAULTS.cone_edges, structural: bool = False,
                    env: np.ndarray | None = None, load_rate: np.ndarray | None = None,
                    joint_torques: np.ndarray | None = None,
                    torque_limits: np.ndarray | None = None) -> ConvexProgram:
@@ -199,7 +200,7 @@ class ForceProblem:
     objective: str
     f_max: np.ndarray | None = None
     cone: str = "exact"
-    m: int = 8
+    m: int = DEFAULTS.cone_edges
     env: np.ndarray | None = None
     load_rate: np.ndarray | None = None
     joint_torques: np.ndarray | None = None

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from graspq.errors import InvalidInput
+from graspq.limits import DEFAULTS
 
 from . import dispatch
 from .backends.highs_backend import INF, solve_lp
@@ -102,8 +103,8 @@ def normal_force_bounds(grasp: Grasp, max_normal_force) -> np.ndarray:
 
 
 def optimal_forces(grasp: Grasp, wrenches, objective: str = "min_normal_sum",
-                   max_normal_force: float | None = None, cone: str = "exact", m: int = 8,
-                   backend: str = "auto", qp_solver: str = "clarabel", time_limit: float = 10.0,
+                   max_normal_force: float | None = None, cone: str = "exact", m: int = DEFAULTS.cone_edges,
+                   backend: str = "auto", qp_solver: str = "clarabel", time_limit: float = DEFAULTS.solver_time_limit_s,
                    environment=None, hand_jacobian=None, torque_limits=None):
     """Optimal contact forces that balance external wrenches.
 

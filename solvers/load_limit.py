@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from graspq.errors import InvalidInput
+from graspq.limits import DEFAULTS
 
 from . import dispatch
 from .constraints import constraint_jacobian
@@ -51,8 +52,8 @@ class LoadLimit:
     backend: str
 
 
-def max_load(grasp: Grasp, w0, w1, max_normal_force, cone: str = "exact", m: int = 8,
-             backend: str = "auto", environment=None, time_limit: float = 10.0,
+def max_load(grasp: Grasp, w0, w1, max_normal_force, cone: str = "exact", m: int = DEFAULTS.cone_edges,
+             backend: str = "auto", environment=None, time_limit: float = DEFAULTS.solver_time_limit_s,
              hand_jacobian=None, torque_limits=None):
     """The largest s such that the grasp balances ``w0 + s w1`` (one SOCP, or an LP on
     pyramid cones).

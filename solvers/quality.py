@@ -31,6 +31,7 @@ from math import gamma as gamma_fn, pi
 import numpy as np
 
 from graspq.errors import InvalidInput
+from graspq.limits import DEFAULTS
 
 from .backends.clarabel_backend import solve_clarabel
 from .closure_fast import positive_span_lp, separating_direction
@@ -149,7 +150,7 @@ def epsilon_from_facets(facets: list[Facets | None]) -> np.ndarray:
     return np.array([0.0 if f is None else max(f.epsilon(), 0.0) for f in facets])
 
 
-def epsilon_l1(grasp: Grasp, m: int = 8, pyramid: str = "inscribed", backend: str = "qhull",
+def epsilon_l1(grasp: Grasp, m: int = DEFAULTS.cone_edges, pyramid: str = "inscribed", backend: str = "qhull",
                screen: str = "lp"):
     """Ferrari-Canny epsilon over conv(union_i W_i); 0 when not force closed.
 
@@ -227,7 +228,7 @@ def nearest_facet(Wg: np.ndarray, backend: str = "qhull"):
     return nearest_facet_expanding(Wg, backend)
 
 
-def hull_distance(W: np.ndarray, time_limit: float = 10.0) -> float:
+def hull_distance(W: np.ndarray, time_limit: float = DEFAULTS.solver_time_limit_s) -> float:
     """Euclidean distance from the origin to conv(columns of W (D, M)); SOCP (Clarabel).
 
     min t  s.t.  ||W lambda|| <= t,  lambda >= 0,  sum lambda = 1.
@@ -256,7 +257,7 @@ def _distance_program(W: np.ndarray) -> ConvexProgram:
     return ConvexProgram(n, q, None, A_eq, np.ones(1), A_in, np.zeros(M), [(A_soc, np.zeros(D + 1))])
 
 
-def signed_epsilon_l1(grasp: Grasp, m: int = 8, pyramid: str = "inscribed", backend: str = "qhull"):
+def signed_epsilon_l1(grasp: Grasp, m: int = DEFAULTS.cone_edges, pyramid: str = "inscribed", backend: str = "qhull"):
     """epsilon_l1 when force closed, else -(distance from the origin to the GWS)."""
     W = _batch(primitive_wrenches(grasp, m, pyramid))
     facets = l1_facets(W, backend, "vector")
@@ -345,7 +346,7 @@ def epsilon_linf_single(W: np.ndarray, counts: list[int], backend: str = "qhull"
     raise RuntimeError("L-infinity epsilon did not converge")
 
 
-def epsilon_linf(grasp: Grasp, m: int = 8, pyramid: str = "inscribed", backend: str = "qhull"):
+def epsilon_linf(grasp: Grasp, m: int = DEFAULTS.cone_edges, pyramid: str = "inscribed", backend: str = "qhull"):
     """epsilon over the Minkowski sum of the contacts' conv({0} u W_i) (L-infinity GWS).
 
     Zero exactly when the grasp is not force closed (the same condition as for L1).
@@ -377,7 +378,7 @@ class WrenchSpaceQuality:
     volume_torque: np.ndarray | None
 
 
-def wrench_space_quality(grasp: Grasp, m: int = 8, pyramid: str = "inscribed",
+def wrench_space_quality(grasp: Grasp, m: int = DEFAULTS.cone_edges, pyramid: str = "inscribed",
                          backend: str = "qhull", signed: bool = False, volume: bool = False,
                          projections: bool = False) -> WrenchSpaceQuality:
     """Every hull-based measure of each grasp. The volume needs every grasp's whole hull,

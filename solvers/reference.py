@@ -16,6 +16,7 @@ import cvxpy as cp
 import numpy as np
 
 from graspq.errors import InvalidInput
+from graspq.limits import DEFAULTS
 
 from .closure_result import blank_closure, closure_result, cone_certificate, cone_span
 from .cones import frictionless_wrenches, primitive_wrenches
@@ -75,7 +76,7 @@ def _cone_constraints(f, layout, mu, gamma, rho, s, cone: str, m: int):
 
 
 def optimal_forces_cvxpy(grasp: Grasp, g: int, w: np.ndarray, objective: str,
-                         f_max: float | None, cone: str = "exact", m: int = 8,
+                         f_max: float | None, cone: str = "exact", m: int = DEFAULTS.cone_edges,
                          env: np.ndarray | None = None, joint_torques: np.ndarray | None = None,
                          torque_limits: np.ndarray | None = None) -> Solution:
     """Contact forces with G f = -w in the cones, optimal for ``objective`` (w scaled).
@@ -130,7 +131,7 @@ def optimal_forces_cvxpy(grasp: Grasp, g: int, w: np.ndarray, objective: str,
 
 
 def torque_scaling_cvxpy(grasp: Grasp, g: int, w: np.ndarray, joint_torques: np.ndarray,
-                         torque_limits: np.ndarray, f_max=None, cone: str = "exact", m: int = 8,
+                         torque_limits: np.ndarray, f_max=None, cone: str = "exact", m: int = DEFAULTS.cone_edges,
                          env: np.ndarray | None = None) -> Solution:
     """min t  s.t.  G f (+ J_f^T sigma) = -w,  f in the cones,  sigma >= 0,
     |J_h^T f| <= t tau_max  (x = [f, t, sigma])."""
@@ -156,7 +157,7 @@ def torque_scaling_cvxpy(grasp: Grasp, g: int, w: np.ndarray, joint_torques: np.
 
 
 def max_load_cvxpy(grasp: Grasp, g: int, w0: np.ndarray, w1: np.ndarray, f_max, cone: str = "exact",
-                   m: int = 8, env: np.ndarray | None = None, joint_torques: np.ndarray | None = None,
+                   m: int = DEFAULTS.cone_edges, env: np.ndarray | None = None, joint_torques: np.ndarray | None = None,
                    torque_limits: np.ndarray | None = None) -> Solution:
     """max s  s.t.  G f (+ J_f^T sigma) = -(w0 + s w1),  f in the cones,  f_n <= f_max,
     sigma >= 0 (w0, w1 scaled), and |J_h^T f| <= tau_max when ``joint_torques`` = J_h^T

@@ -19,6 +19,8 @@ import clarabel
 import numpy as np
 import scipy.sparse as sp
 
+from graspq.limits import DEFAULTS
+
 from ..program import ConvexProgram, Solution
 
 _local = threading.local()
@@ -103,7 +105,7 @@ class _Persistent:
 
 
 def solve_clarabel(program: ConvexProgram, key=None, structure: Callable[[], ConvexProgram] | None = None,
-                   time_limit: float = 10.0) -> Solution:
+                   time_limit: float = DEFAULTS.solver_time_limit_s) -> Solution:
     """Solve ``program``; with a ``key`` and a ``structure`` reuse the set-up solver.
 
     ``structure()`` returns a program of the same shape whose nonzeros mark every entry

@@ -10,6 +10,7 @@ import highspy
 import numpy as np
 
 from graspq.errors import InvalidInput
+from graspq.limits import DEFAULTS
 
 from ..program import ConvexProgram, Solution
 
@@ -51,7 +52,7 @@ def _highs() -> highspy.Highs:
     return h
 
 
-def solve_lp(c, A, row_lo, row_hi, col_lo, col_hi, time_limit: float = 10.0):
+def solve_lp(c, A, row_lo, row_hi, col_lo, col_hi, time_limit: float = DEFAULTS.solver_time_limit_s):
     """min c^T x s.t. row_lo <= A x <= row_hi, col_lo <= x <= col_hi (dense A).
 
     Returns ``(status, x, row_duals, objective, ms)``.
@@ -88,7 +89,7 @@ def solve_lp(c, A, row_lo, row_hi, col_lo, col_hi, time_limit: float = 10.0):
     return "numerical_failure", None, None, np.nan, ms
 
 
-def solve_highs(program: ConvexProgram, time_limit: float = 10.0) -> Solution:
+def solve_highs(program: ConvexProgram, time_limit: float = DEFAULTS.solver_time_limit_s) -> Solution:
     """Solve the linear program (no cones, no quadratic term) with free variables."""
     if program.has_cones or program.p is not None:
         raise InvalidInput("program", "unsupported", "HiGHS backend solves linear programs only")
