@@ -31,7 +31,7 @@ from graspq.solvers.dynamics import (
 )
 from graspq.solvers.load_limit import max_load
 
-REPO = Path(__file__).resolve().parents[2]
+REPO = Path(__file__).resolve().parents[1]
 MESHES = REPO.parent / "shared" / "meshes"
 F_MAX = 70.0  # N per finger
 ACCEL = np.array([3.0, 0.0, 0.0])  # m/s^2, world frame
