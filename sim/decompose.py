@@ -42,11 +42,11 @@ class DecompositionParams:
 
     method: str = "coacd"
     threshold: float = 0.05  # concavity tolerance, relative to the object's size
-    max_convex_hull: int = 24  # at most this many parts (merged down by CoACD)
+    max_convex_hull: int = 16  # at most this many parts (merged down by CoACD)
     preprocess_resolution: int = 50
-    resolution: int = 2000
-    mcts_nodes: int = 20
-    mcts_iterations: int = 100
+    resolution: int = 1000  # surface samples of the concavity measure
+    mcts_nodes: int = 10  # the cutting-plane search (Monte Carlo tree search)
+    mcts_iterations: int = 60
     mcts_max_depth: int = 3
     max_ch_vertex: int = 64  # vertices per part: fewer make MuJoCo's collisions faster
     seed: int = 0

@@ -39,7 +39,6 @@ from .protocol import Protocol
 
 HAND_MASS = 1000.0  # kg: much heavier than any object, and its pose is reset every step
 OBJECT_GROUP, GRIPPER_GROUP = 1, 2  # collision bits: object-gripper pairs only
-TOUCH = 0.001  # m: contacts are reported (not active) this far apart, so touching is not lost to jitter
 
 
 @dataclass(frozen=True)
@@ -60,7 +59,7 @@ def _box(name: str, extents, T, friction: float, torsion: float, solref: str, so
     pos = _floats(T[:3, 3])
     return (f'<geom name="{name}" type="box" size="{_floats(np.asarray(extents) / 2)}" pos="{pos}" '
             f'friction="{friction:.9g} {torsion:.9g} 0.0001" condim="4" priority="1" '
-            f'solref="{solref}" solimp="{solimp}" margin="{TOUCH:g}" gap="{TOUCH:g}" contype="{GRIPPER_GROUP}" conaffinity="{OBJECT_GROUP}"/>')
+            f'solref="{solref}" solimp="{solimp}" contype="{GRIPPER_GROUP}" conaffinity="{OBJECT_GROUP}"/>')
 
 
 def mjcf(parts: tuple[np.ndarray, ...], spec: ModelSpec) -> str:

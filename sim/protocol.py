@@ -81,6 +81,7 @@ class Protocol:
     multiccd: bool = True  # several contact points per convex pair (flat faces on flat pads)
     max_hull_vertices: int = 24  # MuJoCo's maxhullvert for each convex part
     contact_check_every: int = 5  # steps between checks for lost contact
+    contact_grace: float = 0.03  # s: a pad untouched this long has lost the object
 
     def __post_init__(self):
         for f in fields(self):

@@ -184,49 +184,55 @@ class _Runner:
             qpos[hq:hq + 7] = hand_q
             qvel[hv:hv + 6] = 0.0
 
+        # A pad counts as touching while it touched the object at a check within the
+        # last ``grace`` steps: MuJoCo's contacts between a pad and a convex part come
+        # and go for a step when they are barely touching.
+        grace = max(int(round(p.contact_grace / p.timestep)), every)
+        seen = np.zeros(2, int)  # the step at which each pad last touched
+
+        def touching(k: int) -> bool:
+            left, right = self.pad_contacts()
+            seen[0] = k if left else seen[0]
+            seen[1] = k if right else seen[1]
+            return k - int(seen.min()) <= grace
+
         # close: gravity off, until the fingers have stopped for settle_time
         steps_close = max(int(round(p.close_time / p.timestep)), 1)
         need = max(int(round(p.settle_time / p.timestep)), 1)
         still = 0  # steps the fingers have been stopped, counted every ``every`` steps
+        seen[:] = -grace - 1
         for k in range(steps_close):
             hold_hand()
             mujoco.mj_step(m, d)
             if (k + 1) % every == 0:
+                touching(k)
                 still = still + every if np.all(np.abs(qvel[self.fv]) < p.settle_speed) else 0
                 if still >= need:
                     break
+        held = touching(k)
         left, right = self.pad_contacts()
         opening_now = float(self.g.max_opening - 2 * np.mean(qpos[self.fq]))
         result = {"contact_points": left + right, "opening": opening_now}
-        if left == 0 or right == 0:
+        if not held:
             return {**result, "success": False, "reason": "no_contact", "lost_at": "close",
                     "slip_distance": None, "slip_rotation": None, "sim_time_s": float(d.time)}
         c0, R0rel = self.relative()
         lost_at = None
-        # load: gravity on, hand still
+        # load, lift, shake, hold: gravity on, the hand on its prescribed path
         m.opt.gravity[:] = self.gravity
-        for k in range(max(int(round(p.load_time / p.timestep)), 0)):
-            hold_hand()
+        P = p0 + path.offset
+        V = path.velocity
+        W = path.angular_velocity
+        seen[:] = 0
+        for k in range(len(P)):
+            qpos[hq:hq + 3] = P[k]
+            qpos[hq + 3:hq + 7] = quats[k]
+            qvel[hv:hv + 3] = V[k]
+            qvel[hv + 3:hv + 6] = W[k]
             mujoco.mj_step(m, d)
-            if (k + 1) % every == 0 and 0 in self.pad_contacts():
-                lost_at = "load"
+            if ((k + 1) % every == 0 or k == len(P) - 1) and not touching(k):
+                lost_at = str(path.phase[int(seen.min())])
                 break
-        if lost_at is None:
-            P = p0 + path.offset
-            V = path.velocity
-            W = path.angular_velocity
-            phase = path.phase
-            for k in range(len(P)):
-                qpos[hq:hq + 3] = P[k]
-                qpos[hq + 3:hq + 7] = quats[k]
-                qvel[hv:hv + 3] = V[k]
-                qvel[hv + 3:hv + 6] = W[k]
-                mujoco.mj_step(m, d)
-                if (k + 1) % every == 0 and 0 in self.pad_contacts():
-                    lost_at = str(phase[k])
-                    break
-        if lost_at is None and 0 in self.pad_contacts():
-            lost_at = str(path.phase[-1]) if len(path.phase) else "load"
         c1, R1rel = self.relative()
         slip = float(np.linalg.norm(c1 - c0))
         turn = float(Rotation.from_matrix(R0rel.T @ R1rel).magnitude())

@@ -1,4 +1,4 @@
-"""The gripper's motion after closing: lift, shake and hold, sampled once per time step.
+"""The gripper's motion after closing: load, lift, shake and hold, one sample per time step.
 
 The motion is the same for every grasp up to the grasp pose: a world translation
 offset d(t) (lift along +z, shake translations along world axes) and a rotation
@@ -10,7 +10,7 @@ frame, MuJoCo's convention for a free joint).
 >>> from graspq.sim.protocol import Protocol
 >>> m = motion(Protocol(shake_axes=("z",), lift_time=0.1, hold_time=0.0, shake_frequency=10.0))
 >>> bool(np.isclose(m.offset[-1, 2], 0.10)), str(m.phase[0]), str(m.phase[-1])
-(True, 'lift', 'shake')
+(True, 'load', 'shake')
 """
 
 from __future__ import annotations
@@ -50,7 +50,8 @@ def cycles(t: np.ndarray, amplitude: float, frequency: float) -> tuple[np.ndarra
 
 def motion(p: Protocol) -> Motion:
     dt = p.timestep
-    blocks = []  # (phase, offset, velocity, rotation, angular velocity)
+    n = int(round(p.load_time / dt))
+    blocks = [("load", np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)))]
     n = max(int(round(p.lift_time / dt)), 1)
     t = dt * np.arange(1, n + 1)
     s, ds = minimum_jerk(t, p.lift_time)
