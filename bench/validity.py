@@ -74,10 +74,10 @@ def roc_auc(score: np.ndarray, success: np.ndarray) -> float:
 
 
 def candidates(lm, gripper, friction: float, cap: int, seed: int):
-    """All collision-free antipodal poses (more surface samples until at least ``cap``
-    are found, up to 3 rounds), then a seeded subsample of ``cap``."""
+    """All collision-free antipodal poses (twice the surface samples until at least
+    ``cap`` are found, from 400 up to 6400), then a seeded subsample of ``cap``."""
     samples = 400
-    for _ in range(3):
+    for _ in range(5):
         found = sample_antipodal(lm.mesh, gripper, friction, samples=samples, seed=seed)
         if len(found) >= cap:
             break

@@ -122,7 +122,11 @@ def _check(poses, openings, gripper: ParallelJawGripper, friction, mass, density
 
 def approach_path(poses: np.ndarray, distance: float, steps: int) -> np.ndarray:
     """The poses backed off along their approach axis (-z) by 0, distance/steps, ...,
-    distance: shape (N, steps + 1, 4, 4)."""
+    distance: shape (N, steps + 1, 4, 4).
+
+    >>> approach_path(np.eye(4)[None], 0.02, 2)[0, :, 2, 3]
+    array([ 0.  , -0.01, -0.02])
+    """
     back = np.linspace(0.0, distance, steps + 1) if steps else np.zeros(1)
     path = np.repeat(poses[:, None], len(back), axis=1)
     path[:, :, :3, 3] -= back[None, :, None] * poses[:, None, :3, 2]
@@ -142,7 +146,6 @@ class _Runner:
         self.hand = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "hand")
         jid = lambda n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n)  # noqa: E731
         self.hq, self.hv = m.jnt_qposadr[jid("hand")], m.jnt_dofadr[jid("hand")]
-        self.oq = m.jnt_qposadr[jid("object")]
         self.fq = np.array([m.jnt_qposadr[jid("left")], m.jnt_qposadr[jid("right")]])
         self.fv = np.array([m.jnt_dofadr[jid("left")], m.jnt_dofadr[jid("right")]])
         role = np.full(m.ngeom, OBJECT)
@@ -220,17 +223,15 @@ class _Runner:
         lost_at = None
         # load, lift, shake, hold: gravity on, the hand on its prescribed path
         m.opt.gravity[:] = self.gravity
-        P = p0 + path.offset
-        V = path.velocity
-        W = path.angular_velocity
+        Q = np.hstack([p0 + path.offset, quats])  # the hand's qpos and qvel, step by step
+        V = np.hstack([path.velocity, path.angular_velocity])
         seen[:] = 0
-        for k in range(len(P)):
-            qpos[hq:hq + 3] = P[k]
-            qpos[hq + 3:hq + 7] = quats[k]
-            qvel[hv:hv + 3] = V[k]
-            qvel[hv + 3:hv + 6] = W[k]
+        last = len(Q) - 1
+        for k in range(len(Q)):
+            qpos[hq:hq + 7] = Q[k]
+            qvel[hv:hv + 6] = V[k]
             mujoco.mj_step(m, d)
-            if ((k + 1) % every == 0 or k == len(P) - 1) and not touching(k):
+            if ((k + 1) % every == 0 or k == last) and not touching(k):
                 lost_at = str(path.phase[int(seen.min())])
                 break
         c1, R1rel = self.relative()
