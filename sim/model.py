@@ -17,8 +17,8 @@ carries no force, so each pad presses with exactly ctrl.
 The hand is kinematic: a free joint whose position and velocity the protocol sets at
 every step (``sim.run``). It is heavy and gravity-compensated so that contact forces
 do not move it within a step. (A MuJoCo mocap body would be exactly kinematic too, but
-it has no velocity, so pad friction could not carry the object along: it would slip
-out on lifting whatever the friction.)
+it has no velocity, so pad friction cannot carry the object along: a cube held at 8
+times its threshold friction falls out as a mocap hand rises.)
 
 Contacts: only object-gripper pairs collide. The finger and palm geoms take
 precedence (``priority``), so every contact has their friction: sliding mu and
