@@ -10,6 +10,7 @@ gives the same numbers.
 
 from __future__ import annotations
 
+import numbers
 import time
 from dataclasses import asdict, dataclass, field
 
@@ -84,6 +85,10 @@ class Simulation:
                 "model_ms": self.model_ms, "mujoco_version": self.mujoco_version}
 
 
+def _real(x) -> bool:
+    return isinstance(x, numbers.Real) and not isinstance(x, bool) and bool(np.isfinite(x))
+
+
 def _check(poses, openings, gripper: ParallelJawGripper, friction, mass, density):
     poses = np.asarray(poses, float)
     if poses.ndim == 2:
@@ -110,12 +115,12 @@ def _check(poses, openings, gripper: ParallelJawGripper, friction, mass, density
             raise InvalidInput(f"openings[{i}]", "out_of_range", "must be in (0, gripper.max_opening]",
                                maximum=gripper.max_opening)
     lo, hi = LIMITS.friction
-    if not (isinstance(friction, (int, float)) and np.isfinite(friction) and lo < friction <= hi):
+    if not (_real(friction) and lo < friction <= hi):
         raise InvalidInput("friction", "out_of_range", f"must be in ({lo}, {hi}]", minimum=lo, maximum=hi)
     if (mass is None) == (density is None):
         raise InvalidInput("mass", "missing", "give exactly one of mass or density")
     for name, value in (("mass", mass), ("density", density)):
-        if value is not None and not (np.isfinite(value) and value > 0):
+        if value is not None and not (_real(value) and value > 0):
             raise InvalidInput(name, "out_of_range", "must be positive and finite")
     return poses, np.minimum(openings, gripper.max_opening)
 
