@@ -9,7 +9,7 @@ Each checkout runs its own ``bench/<name>.py`` with its own ``.venv/bin/python``
 turn, ``--rounds`` times (before, after, before, after, ...), so that load on the
 machine affects both alike. Every timing leaf of the scripts' JSON (keys ending in
 ``_ms`` or ``rps``/``per_s``) is paired by its path; per path the median over the rounds
-is reported with after/before. Prints JSON and writes bench/results/before_after-<name>.json.
+(or, with ``--statistic min``, the least) is reported with after/before. Prints JSON and writes bench/results/before_after-<name>.json.
 """
 
 from __future__ import annotations
@@ -52,6 +52,8 @@ def main(argv=None) -> int:
     ap.add_argument("--before", type=Path, required=True, help="the other checkout (with its own .venv)")
     ap.add_argument("--before-script", default=None, help="its script path if renamed (e.g. bench/http.py)")
     ap.add_argument("--rounds", type=int, default=2)
+    ap.add_argument("--statistic", choices=("median", "min"), default="median",
+                    help="per path, over the rounds (min: least disturbed by load on a shared machine)")
     ap.add_argument("name", help="bench script name without .py: core, synthesis, http_service, ...")
     args, rest = ap.parse_known_args(argv)
     after_script = f"bench/{args.name}.py"
@@ -63,11 +65,13 @@ def main(argv=None) -> int:
             runs[side].append(leaves(run(tree, script, rest)))
     common = sorted(set.intersection(*(set(r) for r in runs["before"] + runs["after"])))
     table = {}
+    pick = statistics.median if args.statistic == "median" else min
     for path in common:
-        b = statistics.median(r[path] for r in runs["before"])
-        a = statistics.median(r[path] for r in runs["after"])
+        b = pick(r[path] for r in runs["before"])
+        a = pick(r[path] for r in runs["after"])
         table[path] = {"before": b, "after": a, "after_over_before": (a / b) if b else None}
-    result = {"benchmark": args.name, "args": rest, "rounds": args.rounds, "before": str(args.before),
+    result = {"benchmark": args.name, "args": rest, "rounds": args.rounds, "statistic": args.statistic,
+              "before": str(args.before),
               "figures": table}
     text = json.dumps(result, indent=1)
     print(text)
