@@ -12,6 +12,7 @@ COPY pyproject.toml README.md ./
 COPY graspq ./graspq
 COPY solvers ./solvers
 COPY meshes ./meshes
+COPY sim ./sim
 COPY api ./api
 COPY service ./service
 COPY batch ./batch

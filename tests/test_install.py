@@ -81,3 +81,15 @@ def test_a_clean_venv_imports_graspq_next_to_shadowing_modules(wheel, tmp_path):
     r = subprocess.run([str(env_dir / "bin" / "graspq"), "--version"], cwd=work, env=env,
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr[-3000:]
+
+
+def test_the_dockerfile_copies_every_package_folder():
+    """No Docker engine runs here, so the image build is checked by reading it: the build
+    stage must copy each folder pyproject maps into graspq before `pip install .`."""
+    import tomllib
+
+    folders = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["package-dir"].values())
+    text = (ROOT / "Dockerfile").read_text()
+    copied = {line.split()[1] for line in text.splitlines() if line.startswith("COPY ") and "--from" not in line}
+    assert folders <= copied, f"the Dockerfile does not copy {sorted(folders - copied)}"
+    assert text.index("COPY graspq") < text.index("pip install .")
