@@ -23,7 +23,8 @@ class Defaults:
     cone_edges: int = 8              # m of the inscribed pyramid
     solver_time_limit_s: float = 10.0  # each LP/SOCP call; beyond it a result has status time_limit
     unit_tolerance: float = 1e-6     # |‖n‖ - 1| accepted for a unit vector
-    rotation_tolerance: float = 1e-6  # ‖RᵀR - I‖ accepted for a rotation
+    rotation_tolerance: float = 1e-6  # |RᵀR - I| accepted for a rotation, absolute part
+    rotation_rtol: float = 1e-5      # and relative part, as numpy.allclose(RᵀR, I)
 
 
 @dataclass(frozen=True)

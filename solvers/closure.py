@@ -32,7 +32,7 @@ def form_closure(grasp: Grasp, backend: str = "highs", time_limit: float = DEFAU
     span the wrench space (at least 7 contacts in 3-D, 4 in the plane). Backends
     ``highs`` (LP) or ``cvxpy`` (:mod:`solvers.dispatch`).
 
-    >>> from solvers import make_grasp
+    >>> from graspq.solvers import make_grasp
     >>> sq = make_grasp([[-1, 0.5], [1, -0.5], [0.5, -1], [-0.5, 1]],
     ...                 [[1, 0], [-1, 0], [0, 1], [0, -1]])
     >>> bool(form_closure(sq).closed)

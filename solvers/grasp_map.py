@@ -89,7 +89,7 @@ def grasp_map(grasp: Grasp) -> np.ndarray:
 
     Example (the planar box of Murray, Li and Sastry, contacts at (-r, 0) and (r, 0)):
 
-    >>> from solvers import make_grasp
+    >>> from graspq.solvers import make_grasp
     >>> g = make_grasp([[-1.0, 0], [1.0, 0]], [[1.0, 0], [-1.0, 0]])
     >>> grasp_map(g)
     array([[ 0.,  1.,  0., -1.],

@@ -68,7 +68,7 @@ class Finger:
 def serial_finger(twists, theta, g0=None) -> Finger:
     """A finger from its joint twists ``(n, 6)`` in the palm frame (at theta = 0) and angles ``(n,)``.
 
-    >>> from solvers.kinematics import revolute_twist
+    >>> from graspq.solvers.kinematics import revolute_twist
     >>> f = serial_finger([revolute_twist([0, 0, 1.0], [0, 0, 0])], [0.3])
     >>> f.jacobian[:, 0].tolist()
     [0.0, 0.0, 0.0, 0.0, 0.0, 1.0]
@@ -111,8 +111,8 @@ def hand_jacobian(grasp: Grasp, fingers: list[Finger], object_pose=None, contact
     Example: one frictionless contact pushing down (-z) on the top of an object at
     height 1, touched by a finger that slides along z: f_n moves with the slide.
 
-    >>> from solvers import make_grasp
-    >>> from solvers.kinematics import prismatic_twist
+    >>> from graspq.solvers import make_grasp
+    >>> from graspq.solvers.kinematics import prismatic_twist
     >>> g = make_grasp([[0, 0, 1.0]], [[0, 0, -1.0]], model="frictionless")
     >>> hand_jacobian(g, [serial_finger([prismatic_twist([0, 0, 1.0])], [0.0])])
     array([[-1.]])

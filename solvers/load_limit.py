@@ -69,7 +69,7 @@ def max_load(grasp: Grasp, w0, w1, max_normal_force, cone: str = "exact", m: int
     upward acceleration can 10 N per finger give it, at mu = 0.5? Each finger holds
     mu f_n = 5 N, so m (g + a) <= 10 N: a = 0.19 m/s^2.
 
-    >>> from solvers import make_grasp
+    >>> from graspq.solvers import make_grasp
     >>> g = make_grasp([[0.05, 0, 0], [-0.05, 0, 0]], [[-1.0, 0, 0], [1.0, 0, 0]],
     ...                friction=0.5, torsional_friction=0.01, model="soft", torque_scale=0.05)
     >>> r = max_load(g, [0, 0, -9.81, 0, 0, 0], [0, 0, -1.0, 0, 0, 0], max_normal_force=10.0)

@@ -156,7 +156,7 @@ def epsilon_l1(grasp: Grasp, m: int = DEFAULTS.cone_edges, pyramid: str = "inscr
 
     Torques are about the grasp's centre and divided by its torque scale.
 
-    >>> from solvers import make_grasp
+    >>> from graspq.solvers import make_grasp
     >>> g = make_grasp([[1, 0], [-1, 0], [0, 1], [0, -1]],
     ...                [[-1, 0], [1, 0], [0, -1], [0, 1]], friction=0.5)
     >>> round(float(epsilon_l1(g)), 6)

@@ -20,18 +20,26 @@ from scipy.spatial.transform import Rotation
 from graspq.limits import DEFAULTS
 
 
-def is_rotation(R, tol: float = DEFAULTS.rotation_tolerance) -> np.ndarray:
-    """True where ``R`` (..., 3, 3) is a proper rotation: max |RᵀR - I| <= tol and det R > 0.
+def is_rotation(R, tol: float = DEFAULTS.rotation_tolerance,
+                rtol: float = DEFAULTS.rotation_rtol) -> np.ndarray:
+    """True where ``R`` (..., 3, 3) is a proper rotation: RᵀR = I within ``numpy.allclose``'s
+    tolerance (|RᵀR - I| <= tol + rtol |I| entrywise) and det R > 0.
 
-    A reflection (det -1) or a degenerate matrix (det 0) is not a rotation.
+    The relative part admits rotations typed or stored with 6 decimals (their RᵀR is off
+    by a few 1e-6 on the diagonal). A reflection (det -1) or a degenerate matrix (det 0)
+    is not a rotation.
+
+    >>> R = np.round(matrix_from_quaternion([0.1, 0.2, 0.3, 0.9]), 6)
+    >>> bool(is_rotation(R))
+    True
     """
     R = np.asarray(R, float)
     if R.shape[-2:] != (3, 3):
         return np.zeros(R.shape[:-2], bool)
     finite = np.isfinite(R).all(axis=(-2, -1))
     Rs = np.where(finite[..., None, None], R, 0.0)
-    err = np.abs(np.swapaxes(Rs, -1, -2) @ Rs - np.eye(3)).max(axis=(-2, -1))
-    return finite & (err <= tol) & (np.linalg.det(Rs) > 0)
+    close = np.abs(np.swapaxes(Rs, -1, -2) @ Rs - np.eye(3)) <= tol + rtol * np.eye(3)
+    return finite & close.all(axis=(-2, -1)) & (np.linalg.det(Rs) > 0)
 
 
 def quaternion_from_matrix(R) -> np.ndarray:

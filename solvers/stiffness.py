@@ -214,7 +214,7 @@ def grasp_stiffness(
 
     Rigid joints: K equals the contact stiffnesses mapped by G, ``sum_i G_i K_ci G_i^T``.
 
-    >>> from solvers import make_grasp, grasp_map
+    >>> from graspq.solvers import make_grasp, grasp_map
     >>> g = make_grasp([[0.05, 0, 0], [-0.05, 0, 0]], [[-1.0, 0, 0], [1.0, 0, 0]],
     ...                model="frictionless")
     >>> r = grasp_stiffness(grasp_map(g), contact_stiffness=[1000.0, 1000.0])

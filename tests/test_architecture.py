@@ -47,8 +47,6 @@ def _modules() -> dict[str, Path]:
             rel = path.relative_to(base).with_suffix("").parts
             if any(p.startswith(".") or p == "__pycache__" for p in rel):
                 continue
-            if rel[0] != "__init__" and (base / rel[0]).is_dir() is False and len(rel) > 1:
-                continue
             # a folder mapped to another package of its own is listed under that one
             if package == "graspq" and len(rel) > 1:
                 continue
@@ -92,6 +90,24 @@ def imports_of(module: str) -> set[str]:
 GRAPH = {m: imports_of(m) for m in MODULES}
 
 
+# inside a layer: module prefix -> the prefixes of that layer it may import (the layers
+# below are free); the longest matching prefix applies
+INNER = {
+    "graspq.service.routers": ("graspq.service.errors", "graspq.service.limits", "graspq.service.runtime",
+                               "graspq.service.settings"),
+    "graspq.service.middleware": ("graspq.service.middleware", "graspq.service.errors", "graspq.service.runtime",
+                                  "graspq.service.settings"),
+    "graspq.service.store": (),
+    "graspq.service.settings": (),
+    "graspq.service.errors": (),
+    "graspq.api.schemas": ("graspq.api.schemas", "graspq.api.fields"),
+    "graspq.api.pipeline": ("graspq.api.pipeline", "graspq.api.schemas", "graspq.api.mesh_source", "graspq.api.fields"),
+    "graspq.api.fields": (),
+    "graspq.api.mesh_source": (),
+    "graspq.api.output": (),
+}
+
+
 def unit_of(module: str) -> str:
     return max((u for u in ALLOWED if module == u or module.startswith(u + ".")), key=len)
 
@@ -113,6 +129,17 @@ def test_imports_point_down(module):
     unit = unit_of(module)
     wrong = sorted(t for t in GRAPH[module] if unit_of(t) != unit and unit_of(t) not in ALLOWED[unit])
     assert not wrong, f"{module} ({unit}) imports {wrong}: only {sorted(ALLOWED[unit]) or 'nothing of graspq'}"
+
+
+@pytest.mark.parametrize("module", sorted(m for m in MODULES if any(m.startswith(k) for k in INNER)))
+def test_inside_a_layer_routers_schemas_store_and_pipeline_depend_only_downwards(module):
+    """Routers import no router, the store and settings nothing of the service, schemas no
+    operation or pipeline, the pipeline no operation."""
+    rule = max((k for k in INNER if module.startswith(k)), key=len)
+    unit = unit_of(module)
+    wrong = sorted(t for t in GRAPH[module] if unit_of(t) == unit and t != rule
+                   and not any(t == a or t.startswith(a + ".") or (a == rule and t.startswith(a)) for a in INNER[rule]))
+    assert not wrong, f"{module} imports {wrong}; inside {unit} it may import only {INNER[rule]}"
 
 
 def test_no_import_circles():
@@ -147,7 +174,7 @@ def test_no_import_circles():
     assert not cycles, f"import circles: {cycles}"
 
 
-def test_a_package_imports_its_own_modules_relatively_or_by_full_name():
+def test_no_module_imports_another_packages_private_names():
     """No module reaches another package's private names (a leading underscore)."""
     bad = []
     for m, path in MODULES.items():
@@ -156,4 +183,20 @@ def test_a_package_imports_its_own_modules_relatively_or_by_full_name():
                 src = _resolve(m, node)
                 if src.startswith("graspq") and src != m and unit_of(src) != unit_of(m):
                     bad += [f"{m}: {src}.{a.name}" for a in node.names if a.name.startswith("_")]
+    assert not bad, bad
+
+
+BARE = {Path(folder).name for folder in PACKAGE_DIRS.values()} - {"graspq"}
+BARE_IMPORT = __import__("re").compile(
+    r"^\s*(?:>>>\s*)?(?:from|import)\s+(" + "|".join(sorted(BARE)) + r")(?:\.|\s|$)", __import__("re").M)
+
+
+def test_nothing_imports_a_folder_by_its_bare_name():
+    """Code, doctests, examples, benchmarks and the docs' code all import ``graspq.solvers``,
+    never ``solvers``: users have only ``graspq`` in site-packages. (Under pytest the
+    repository root is on sys.path, so a bare import would quietly load a second copy.)"""
+    files = [p for p in ROOT.rglob("*") if p.suffix in (".py", ".md") and ".venv" not in p.parts
+             and "build" not in p.parts and ".git" not in p.parts and "node_modules" not in p.parts]
+    bad = [f"{p.relative_to(ROOT)}:{text.count(chr(10), 0, m.start()) + 1}: {m.group(0).strip()}"
+           for p in files for text in [p.read_text(errors="replace")] for m in BARE_IMPORT.finditer(text)]
     assert not bad, bad

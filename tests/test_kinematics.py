@@ -200,3 +200,16 @@ def test_batched_forward_kinematics_equals_one_by_one():
     for i, th in enumerate(thetas):
         np.testing.assert_allclose(batch[i], K.forward_kinematics(X, th, g0), atol=1e-14)
         np.testing.assert_allclose(Js[i], K.spatial_jacobian(X, th), atol=1e-14)
+
+
+def test_is_rotation_accepts_what_the_service_accepted_before():
+    """Rotations rounded to 6 decimals: is_rotation decides exactly as the old request
+    checks did (numpy.allclose(RᵀR, I, atol=1e-6) and det > 0), on 2000 random ones."""
+    from scipy.spatial.transform import Rotation
+
+    from graspq.solvers.rotations import is_rotation
+
+    R = np.round(Rotation.random(2000, random_state=3).as_matrix(), 6)
+    old = np.array([np.allclose(r.T @ r, np.eye(3), atol=1e-6) and np.linalg.det(r) > 0 for r in R])
+    assert (is_rotation(R) == old).all()
+    assert old.mean() > 0.9
