@@ -37,14 +37,22 @@ class GraspQError(Exception):
         super().__init__(f"{field}: {message}" if field else message)
         self.field, self.reason, self.message, self.details = field, reason, message, details
 
+    def with_field(self, field: str) -> GraspQError:
+        """A copy of the same class naming ``field`` instead (subclasses with their own
+        constructor arguments are copied, not rebuilt)."""
+        out = _copy(type(self), self.__dict__, ())
+        out.field = field
+        out.args = (f"{field}: {self.message}" if field else self.message,)
+        return out
+
     def at(self, prefix: str) -> GraspQError:
         """A copy whose field sits under ``prefix`` (an enclosing request's path)."""
-        field = f"{prefix}.{self.field}" if self.field and not self.field.startswith("[") else \
-            f"{prefix}{self.field}"
-        return type(self)(field, self.reason, self.message, **self.details)
+        if not self.field:
+            return self.with_field(prefix)
+        return self.with_field(f"{prefix}{self.field}" if self.field.startswith("[") else f"{prefix}.{self.field}")
 
     def __reduce__(self):  # pickles across worker processes with its fields intact
-        return (_rebuild, (type(self), self.field, self.reason, self.message, self.details))
+        return (_copy, (type(self), self.__dict__, self.args))
 
     def as_dict(self) -> dict[str, Any]:
         """``{field, reason, message}`` plus the details: one entry of a problem document."""
@@ -57,11 +65,10 @@ class InvalidInput(GraspQError, ValueError):
 
 
 class MeshError(InvalidInput):
-    """A mesh that cannot be loaded or used (422; ``too_many_faces`` and other size
-    limits are 413, unsupported formats 415: see ``status_for``)."""
+    """A mesh that cannot be loaded or used (422; ``too_many_faces`` is 413 and
+    ``unsupported_format`` 415: ``status`` below)."""
 
-    _STATUS = {"too_many_faces": 413, "too_large": 413, "too_many_vertices": 413,
-               "unsupported_format": 415}
+    _STATUS = {"too_many_faces": 413, "unsupported_format": 415}
 
     @property
     def status(self) -> int:  # type: ignore[override]
@@ -86,5 +93,8 @@ class Unavailable(GraspQError):
         return 507 if self.reason == "full" else 503
 
 
-def _rebuild(cls, field, reason, message, details):
-    return cls(field, reason, message, **details)
+def _copy(cls, state: dict, args: tuple) -> GraspQError:
+    out = Exception.__new__(cls)
+    out.__dict__.update(state)
+    out.args = args
+    return out

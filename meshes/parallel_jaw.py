@@ -15,6 +15,7 @@ import numpy as np
 import trimesh
 
 
+from graspq.limits import DEFAULTS
 from graspq.solvers.contacts import tangent_basis
 from graspq.solvers.rotations import quaternion_from_matrix
 
@@ -102,7 +103,7 @@ def _ring_basis(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return T[..., 1], -T[..., 0]
 
 
-def antipodal_lines(mesh: trimesh.Trimesh, gripper: ParallelJawGripper, friction: float = 0.5,
+def antipodal_lines(mesh: trimesh.Trimesh, gripper: ParallelJawGripper, friction: float = DEFAULTS.friction,
                     samples: int = 400, cone_rays: int = 4, clearance: float = 0.005,
                     dedup_distance: float = 0.005, dedup_angle: float = np.deg2rad(10),
                     seed: int = 0) -> JawGrasps:
@@ -171,7 +172,7 @@ def collision_free(mesh: trimesh.Trimesh, gripper: ParallelJawGripper, grasps: J
     return grasps.take(np.flatnonzero(~checker.collides(grasps.poses(), grasps.opening)))
 
 
-def sample_antipodal(mesh: trimesh.Trimesh, gripper: ParallelJawGripper, friction: float = 0.5,
+def sample_antipodal(mesh: trimesh.Trimesh, gripper: ParallelJawGripper, friction: float = DEFAULTS.friction,
                      samples: int = 400, cone_rays: int = 4, approaches: int = 8,
                      clearance: float = 0.005, dedup_distance: float = 0.005,
                      dedup_angle: float = np.deg2rad(10), seed: int = 0) -> JawGrasps:

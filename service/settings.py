@@ -9,6 +9,7 @@ from pydantic import Field, SecretStr
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from graspq.limits import DEFAULTS
+from graspq.meshes.loading import DEFAULT_MAX_FACES
 
 
 def _default_threads() -> int:
@@ -33,7 +34,7 @@ class Settings(BaseSettings):
     max_batch: int = Field(10_000, ge=1, description="grasps per /v1/grasps/rank request")
     max_synthesis: int = Field(500, ge=1, description="grasps per /v1/grasps/synthesize request")
     max_robust_samples: int = Field(200, ge=1, description="robust samples per synthesis")
-    max_faces: int = Field(500_000, ge=1, description="triangles per uploaded mesh")
+    max_faces: int = Field(DEFAULT_MAX_FACES, ge=1, description="triangles per uploaded mesh")
     time_limit_s: float = Field(60.0, gt=0, description="per-request limit on the computation")
     threads: int = Field(default_factory=_default_threads, ge=1,
                          description="threads for CPU-bound work (default: the CPUs available)")

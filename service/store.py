@@ -42,9 +42,6 @@ class UnknownMesh(NotFound):
         super().__init__("mesh_id", "not_found", f"no mesh with id {mesh_id}", mesh_id=mesh_id)
         self.mesh_id = mesh_id
 
-    def __reduce__(self):
-        return (UnknownMesh, (self.mesh_id,))
-
 
 def store_error(op: str, cause: BaseException) -> Unavailable:
     """The data directory failed while doing ``op``: ``full`` (no space or quota: 507),

@@ -19,7 +19,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from graspq.errors import InvalidInput
-from graspq.limits import LIMITS
+from graspq.limits import DEFAULTS, LIMITS
 from graspq.meshes.gripper import CollisionChecker, ParallelJawGripper
 from graspq.meshes.loading import LoadedMesh
 from graspq.meshes.mass import rigid_body
@@ -262,7 +262,7 @@ def hand_quaternions(R0: np.ndarray, path: Motion) -> np.ndarray:
 
 
 def simulate_grasps(mesh: LoadedMesh, poses, openings=None, *, mass: float | None = None,
-                    density: float | None = None, friction: float = 0.5,
+                    density: float | None = None, friction: float = DEFAULTS.friction,
                     gripper: ParallelJawGripper = ParallelJawGripper(),
                     protocol: Protocol = Protocol(), cache_dir=None,
                     decomposition: DecompositionParams = DecompositionParams()) -> Simulation:

@@ -25,6 +25,7 @@ from functools import lru_cache
 import numpy as np
 
 from graspq.errors import InvalidInput
+from graspq.limits import DEFAULTS
 
 
 class ContactModel(str, enum.Enum):
@@ -214,13 +215,13 @@ def _broadcast(value, shape: tuple, name: str) -> np.ndarray:
 def make_grasp(
     positions,
     normals,
-    friction=0.5,
-    torsional_friction=0.0,
-    model: str | ContactModel | list = "hard",
+    friction=DEFAULTS.friction,
+    torsional_friction=DEFAULTS.torsional_friction,
+    model: str | ContactModel | list = DEFAULTS.contact_model,
     tangents=None,
     center=None,
     torque_scale=1.0,
-    normal_tol: float = 1e-6,
+    normal_tol: float = DEFAULTS.unit_tolerance,
 ) -> Grasp:
     """Build a :class:`Grasp` from arrays; one grasp ``(k, d)`` or a batch ``(N, k, d)``.
 

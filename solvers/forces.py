@@ -104,7 +104,7 @@ def normal_force_bounds(grasp: Grasp, max_normal_force) -> np.ndarray:
 
 def optimal_forces(grasp: Grasp, wrenches, objective: str = "min_normal_sum",
                    max_normal_force: float | None = None, cone: str = "exact", m: int = DEFAULTS.cone_edges,
-                   backend: str = "auto", qp_solver: str = "clarabel", time_limit: float = DEFAULTS.solver_time_limit_s,
+                   backend: str = "auto", qp_solver: str = dispatch.DEFAULT_QP_SOLVER, time_limit: float = DEFAULTS.solver_time_limit_s,
                    environment=None, hand_jacobian=None, torque_limits=None):
     """Optimal contact forces that balance external wrenches.
 

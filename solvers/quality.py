@@ -31,7 +31,7 @@ from math import gamma as gamma_fn, pi
 import numpy as np
 
 from graspq.errors import InvalidInput
-from graspq.limits import DEFAULTS
+from graspq.limits import DEFAULTS, LIMITS
 
 from .backends.clarabel_backend import solve_clarabel
 from .closure_fast import positive_span_lp, separating_direction
@@ -427,7 +427,8 @@ class ExactConeBounds:
     converged: np.ndarray
 
 
-def exact_cone_epsilon(grasp: Grasp, rel_gap: float = 0.01, m0: int = 8, m_max: int = 64,
+def exact_cone_epsilon(grasp: Grasp, rel_gap: float = 0.01, m0: int = DEFAULTS.cone_edges,
+                       m_max: int = LIMITS.cone_edges[1],
                        max_wrenches: int = 512, backend: str = "qhull") -> ExactConeBounds:
     """Bracket the exact-cone epsilon_l1 between inscribed and circumscribed pyramids.
 

@@ -31,9 +31,9 @@ def renamed(e: GraspQError, default: str, names: Names | None = None, prefix: st
     'objective'
     """
     if prefix is not None:
-        return e.at(prefix) if e.field else type(e)(prefix, e.reason, e.message, **e.details)
+        return e.at(prefix)
     name = names(e) if callable(names) else (names or {}).get(e.field)
-    return type(e)(name or default, e.reason, e.message, **e.details)
+    return e.with_field(name or default)
 
 
 @contextmanager
