@@ -185,7 +185,9 @@ def _fill_quality(grasps: list[dict], dflt: dict, m: int, wanted: set[str], know
 
 
 #: the synthesis functions' arguments -> the request's fields (the rest: ``gripper``)
-SYNTHESIS_FIELDS = {"friction": "friction", "count": "count", "cone_edges": "cone_edges", "seed": "seed"}
+SYNTHESIS_FIELDS = {"friction": "friction", "count": "count", "cone_edges": "cone_edges", "seed": "seed",
+                    "metric": "metric", "robust": "robust", "k": "gripper.count", "model": "gripper.model",
+                    "mesh": "mesh_id"}
 #: a parallel jaw's soft pads get gamma = 2 mu a / 3 from the request's friction
 JAW_FIELDS = {**SYNTHESIS_FIELDS, "torsional_friction": "friction"}
 

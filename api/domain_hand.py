@@ -17,6 +17,7 @@ from graspq.meshes.surface import (
     principal_curvatures,
 )
 from graspq.solvers import hand as H
+from graspq.solvers.contacts import tangent_basis
 from graspq.solvers.rolling_stiffness import curvature_tensor, rolling_contact_stiffness, sphere_curvature
 from graspq.solvers.stiffness import grasp_stiffness
 
@@ -128,9 +129,8 @@ def _object_curvatures(req, grasp: solvers.Grasp, meshes: MeshSource) -> tuple[n
                 raise InvalidInput(f"{field}.principal.d1", "not_tangent",
                                   f"must lie in contact {i}'s tangent plane: |d1 . n| = {abs(d1 @ n[i]):.3g} "
                                   f"is above {TANGENT_TOL:g}")
-            d1 = d1 - (d1 @ n[i]) * n[i]
-            d1 /= np.linalg.norm(d1)
-            Ko[i] = curvature_tensor(c.principal.k1, c.principal.k2, d1, np.cross(n[i], d1))
+            d = tangent_basis(n[i], d1)  # d1 projected onto the tangent plane, d2 = n x d1
+            Ko[i] = curvature_tensor(c.principal.k1, c.principal.k2, d[:, 0], d[:, 1])
             sources.append("principal")
         elif c.form is not None:
             T = frames[i][:, :2]  # [t1, t2] of the contact frame, object axes

@@ -9,6 +9,7 @@ the splitting into per-grasp dicts loops in Python.
 from __future__ import annotations
 
 from graspq import solvers
+from graspq.errors import InvalidInput
 from graspq.limits import DEFAULTS
 from graspq.meshes.metrics import METRICS, Evaluation, names, timer
 
@@ -35,5 +36,5 @@ def quality_measures(grasp: solvers.Grasp, m: int, wanted: set[str] | frozenset[
 def _registry_order(wanted) -> tuple[str, ...]:
     unknown = set(wanted) - set(names("quality"))
     if unknown:
-        raise ValueError(f"not quality measures: {sorted(unknown)}")
+        raise InvalidInput("metrics", "unknown", f"not quality measures: {sorted(unknown)}")
     return tuple(n for n in METRICS if n in wanted)

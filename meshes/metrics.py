@@ -29,6 +29,7 @@ from typing import Any, Callable
 import numpy as np
 
 from graspq import solvers
+from graspq.errors import InvalidInput
 from graspq.limits import DEFAULTS
 
 from .robust import RobustQuality
@@ -102,7 +103,7 @@ class Evaluation:
         self.names = tuple(names)
         unknown = [n for n in self.names if n not in METRICS]
         if unknown:
-            raise ValueError(f"unknown metric {unknown[0]!r}; expected one of {tuple(METRICS)}")
+            raise InvalidInput("metrics", "unknown", f"unknown metric {unknown[0]!r}; expected one of {tuple(METRICS)}")
         self.needs = frozenset().union(*(METRICS[n].needs for n in self.names))
         self.cone_edges, self.time_limit = cone_edges, time_limit
         self.known = {} if known is None else known
@@ -129,8 +130,8 @@ class Evaluation:
     @property
     def robust(self) -> RobustQuality:
         if self._robust is None:
-            raise ValueError(f"metrics {sorted(n for n in self.names if 'robust' in METRICS[n].needs)} "
-                             "need robust sampling")
+            raise InvalidInput("robust", "required", f"metrics {sorted(n for n in self.names if 'robust' in METRICS[n].needs)} "
+                               "need robust sampling")
         return self._once("robust", lambda: _lazy(self._robust))
 
     @property
@@ -287,7 +288,7 @@ METRICS: dict[str, Metric] = {m.name: m for m in [
 def names(use: str) -> tuple[str, ...]:
     """The metrics usable for ``use`` (quality, rank or synthesis), in registry order."""
     if use not in USES:
-        raise ValueError(f"unknown use {use!r}; expected one of {USES}")
+        raise InvalidInput("use", "unknown", f"unknown use {use!r}; expected one of {USES}")
     return tuple(n for n, m in METRICS.items() if use in m.uses)
 
 

@@ -16,6 +16,7 @@ import numpy as np
 import trimesh
 
 from graspq import solvers
+from graspq.errors import InvalidInput
 from graspq.limits import DEFAULTS
 
 from .gripper import ParallelJawGripper
@@ -59,7 +60,7 @@ def best_first(metric: str, value) -> np.ndarray:
 
 def _sortable(metric: str):
     if metric not in SORTABLE:
-        raise ValueError(f"unknown metric {metric!r}; expected one of {METRICS}")
+        raise InvalidInput("metric", "unknown", f"unknown metric {metric!r}; expected one of {SORTABLE}")
     return REGISTRY[metric]
 
 
@@ -75,7 +76,7 @@ def _contacts(mesh, candidates, gripper: ParallelJawGripper, model: str, torsion
         return c.positions, c.normals, c.found, "soft", gripper.torsional_friction
     positions, normals = (np.asarray(a, float) for a in candidates)
     if positions.ndim != 3 or positions.shape != normals.shape or positions.shape[-1] != 3:
-        raise ValueError("contact candidates must be positions and normals of shape (N, k, 3)")
+        raise InvalidInput("candidates", "shape", "contact candidates must be positions and normals of shape (N, k, 3)")
     return positions, normals, np.ones(len(positions), bool), model, constant_torsion(torsional_friction)
 
 

@@ -14,6 +14,7 @@ import trimesh
 from scipy.spatial import cKDTree
 
 from graspq import solvers
+from graspq.errors import InvalidInput
 from graspq.limits import DEFAULTS
 
 from .gripper import ParallelJawGripper
@@ -40,9 +41,9 @@ class JawSynthesis:
 
 def _check_metric(metric: str, robust: Perturbation | None) -> None:
     if metric not in METRICS:
-        raise ValueError(f"unknown metric {metric!r}; expected one of {METRICS}")
+        raise InvalidInput("metric", "unknown", f"unknown metric {metric!r}; expected one of {METRICS}")
     if needs_robust(metric) and robust is None:
-        raise ValueError(f"metric {metric!r} needs robust sampling")
+        raise InvalidInput("robust", "required", f"metric {metric!r} needs robust sampling")
 
 
 def _take(rq: RobustQuality, index) -> RobustQuality:
@@ -75,7 +76,7 @@ def synthesize_parallel_jaw(mesh: trimesh.Trimesh, center, torque_scale: float, 
     """
     _check_metric(metric, robust)
     if not (isinstance(count, int) and count >= 1):
-        raise ValueError("count must be a positive integer")
+        raise InvalidInput("count", "out_of_range", "must be a positive integer")
     n_samples = surface_samples or max(200, 4 * count)
     gamma = float(gripper.torsional_friction(friction))
     lines = antipodal_lines(mesh, gripper, friction, samples=n_samples, seed=seed)
@@ -169,16 +170,16 @@ def synthesize_point_contacts(mesh: trimesh.Trimesh, center, torque_scale: float
        by ``metric`` (robust ones need ``robust``).
     """
     if not (isinstance(k, int) and 3 <= k <= 6):
-        raise ValueError("point-contact synthesis takes k from 3 to 6 contacts")
+        raise InvalidInput("k", "out_of_range", "point-contact synthesis takes k from 3 to 6 contacts")
     if model not in ("hard", "soft"):
-        raise ValueError("point-contact synthesis takes model 'hard' or 'soft'")
+        raise InvalidInput("model", "unknown", "point-contact synthesis takes model 'hard' or 'soft'")
     _check_metric(metric, robust)
     rng = np.random.default_rng(seed)
     pts, face = trimesh.sample.sample_surface_even(mesh, surface_points, seed=int(rng.integers(2**31)))
     normals = -mesh.face_normals[face]
     S = len(pts)
     if S < k:
-        raise ValueError("the mesh surface is too small to place the contacts")
+        raise InvalidInput("mesh", "too_small", "the mesh surface is too small to place the contacts")
     near = cKDTree(pts).query(pts, k=min(neighbours + 1, S))[1][:, 1:]
 
     def score(sets: np.ndarray) -> np.ndarray:

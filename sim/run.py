@@ -16,14 +16,18 @@ from dataclasses import asdict, dataclass, field
 
 import mujoco
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from graspq.errors import InvalidInput
 from graspq.limits import DEFAULTS, LIMITS
 from graspq.meshes.gripper import CollisionChecker, ParallelJawGripper
 from graspq.meshes.loading import LoadedMesh
 from graspq.meshes.mass import rigid_body
-from graspq.solvers.rotations import is_rotation
+from graspq.solvers.rotations import (
+    is_rotation,
+    matrix_from_rotvec,
+    quaternion_wxyz_from_matrix,
+    rotation_angle,
+)
 
 from .decompose import Decomposition, DecompositionParams, convex_parts
 from .model import ModelSpec, mjcf
@@ -179,9 +183,8 @@ class _Runner:
         mujoco.mj_resetData(m, d)
         m.opt.gravity[:] = 0.0
         R0, p0 = pose[:3, :3], pose[:3, 3]
-        q0 = Rotation.from_matrix(R0).as_quat()  # x y z w
         d.qpos[self.hq:self.hq + 3] = p0
-        d.qpos[self.hq + 3:self.hq + 7] = [q0[3], q0[0], q0[1], q0[2]]
+        d.qpos[self.hq + 3:self.hq + 7] = quaternion_wxyz_from_matrix(R0)
         d.qpos[self.fq] = (self.g.max_opening - opening) / 2
         d.ctrl[:] = p.grip_force
         hq, hv, every = self.hq, self.hv, p.contact_check_every
@@ -241,7 +244,7 @@ class _Runner:
                 break
         c1, R1rel = self.relative()
         slip = float(np.linalg.norm(c1 - c0))
-        turn = float(Rotation.from_matrix(R0rel.T @ R1rel).magnitude())
+        turn = float(rotation_angle(R0rel.T @ R1rel))
         if lost_at is not None:
             reason = "contact_lost"
         elif slip >= p.max_slip or turn >= p.max_rotation:
@@ -256,9 +259,7 @@ def hand_quaternions(R0: np.ndarray, path: Motion) -> np.ndarray:
     """MuJoCo quaternions (w, x, y, z) of R0 exp(r_k) for every step: (K, 4)."""
     if len(path.rotation) == 0:
         return np.zeros((0, 4))
-    R = R0 @ Rotation.from_rotvec(path.rotation).as_matrix()
-    q = Rotation.from_matrix(R).as_quat()
-    return np.column_stack([q[:, 3], q[:, :3]])
+    return quaternion_wxyz_from_matrix(R0 @ matrix_from_rotvec(path.rotation))
 
 
 def simulate_grasps(mesh: LoadedMesh, poses, openings=None, *, mass: float | None = None,

@@ -59,3 +59,25 @@ def matrix_from_quaternion(q) -> np.ndarray:
 def quaternion_norm(q) -> np.ndarray:
     """‖q‖ of quaternions (..., 4): how far an input is from unit length before normalising."""
     return np.linalg.norm(np.asarray(q, float), axis=-1)
+
+
+def quaternion_wxyz_from_matrix(R) -> np.ndarray:
+    """Unit quaternions (w, x, y, z), scalar first as MuJoCo stores them, w >= 0: (..., 4)."""
+    q = quaternion_from_matrix(R)
+    return np.concatenate([q[..., 3:], q[..., :3]], axis=-1)
+
+
+def matrix_from_rotvec(r) -> np.ndarray:
+    """exp([r]): the rotation by |r| radians about r / |r|, (..., 3) -> (..., 3, 3)."""
+    r = np.asarray(r, float)
+    return Rotation.from_rotvec(r.reshape(-1, 3)).as_matrix().reshape(r.shape[:-1] + (3, 3))
+
+
+def rotation_angle(R) -> np.ndarray:
+    """The angle in [0, pi] of rotations (..., 3, 3): the geodesic distance from I.
+
+    >>> float(np.round(rotation_angle(matrix_from_rotvec([0.0, 0.3, 0.0])), 12))
+    0.3
+    """
+    R = np.asarray(R, float)
+    return Rotation.from_matrix(R.reshape(-1, 3, 3)).magnitude().reshape(R.shape[:-2])
