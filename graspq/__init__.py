@@ -5,7 +5,8 @@ One import package; its subpackages are layered, each importing only those below
 
 - :mod:`graspq.errors`, :mod:`graspq.limits`: the error hierarchy and the shared defaults;
 - :mod:`graspq.solvers`: the math (grasp maps, cones, closure, quality, forces);
-- :mod:`graspq.meshes`: geometry on top of it (loading, surfaces, grippers, synthesis);
+- :mod:`graspq.meshes`: geometry on top of it (loading, surfaces, grippers, metrics, synthesis);
+- :mod:`graspq.sim`: physics simulation of grasps on MuJoCo, on top of both;
 - :mod:`graspq.api`: request schemas and the operations behind them, transport-free;
 - :mod:`graspq.service` (HTTP), :mod:`graspq.batch` (offline runs) and :mod:`graspq.cli`;
 - :mod:`graspq.client`: a REST client that depends on none of the above.

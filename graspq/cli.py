@@ -14,15 +14,8 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from importlib.metadata import PackageNotFoundError, version
 
-
-
-def _version() -> str:
-    try:
-        return version("graspq")
-    except PackageNotFoundError:  # running from a source tree
-        return "0+unknown"
+from graspq import __version__
 
 
 def _report(path: str, indent: int) -> int:
@@ -60,7 +53,7 @@ def _report(path: str, indent: int) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="graspq", description=__doc__.splitlines()[0])
-    parser.add_argument("--version", action="version", version=f"graspq {_version()}")
+    parser.add_argument("--version", action="version", version=f"graspq {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("analyze", help="closure, quality and forces of one grasp given as JSON",
                        description="Grasp JSON as the body of POST /v1/quality (see examples/cube_grasp.json). Prints a JSON report.")

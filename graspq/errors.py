@@ -10,7 +10,7 @@ rejects raises a :class:`GraspQError` carrying the input at fault as data.
 
 The HTTP layer maps each class to one status once (``status`` below); nothing reads an
 error's text to decide what it means. Solver trouble is not an error: it is a result
-status (``infeasible``, ``numerical_failure``, ``time_limit``).
+status (``infeasible``, ``numerical_failure``, ``time_limit``) of closure and force results.
 
 >>> e = InvalidInput("contacts[1].normal", "not_unit", "must have unit length", norm=0.9)
 >>> (e.field, e.reason, e.status, e.details)

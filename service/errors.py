@@ -23,7 +23,6 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from graspq.api.fields import loc_to_field, schema_error
 from graspq.errors import GraspQError, MeshError, NotFound, Unavailable
-from graspq.meshes.loading import MeshError as LoadingMeshError
 
 PROBLEM = "application/problem+json"
 TYPE_BASE = "https://graspq.dev/problems/"
@@ -184,13 +183,6 @@ def graspq_problem(e: GraspQError) -> JSONResponse:
     return problem_response(e.status, _kind(e), _TITLES.get(e.status, "Error"), str(e), [entry], headers=headers)
 
 
-def as_graspq_error(e: Exception) -> GraspQError:
-    """meshes.loading's own MeshError (same fields) as the hierarchy's MeshError."""
-    if isinstance(e, GraspQError):
-        return e
-    return MeshError(e.field, e.reason, e.message, **e.details)
-
-
 def install_handlers(app, on_unhandled: Callable[[], None] | None = None,
                      on_store_error: Callable[[str], None] | None = None) -> None:
     @app.exception_handler(RequestValidationError)
@@ -210,8 +202,7 @@ def install_handlers(app, on_unhandled: Callable[[], None] | None = None,
                                 [field_error(where, kind.replace("-", "_"), str(exc.detail), where)],
                                 headers=getattr(exc, "headers", None))
 
-    async def _graspq(request: Request, exc: Exception):
-        e = as_graspq_error(exc)
+    async def _graspq(request: Request, e: GraspQError):
         if isinstance(e, Unavailable):
             log.error("store failure: %s (%s)", e, e.reason)
             if on_store_error is not None:
@@ -219,7 +210,6 @@ def install_handlers(app, on_unhandled: Callable[[], None] | None = None,
         return graspq_problem(e)
 
     app.add_exception_handler(GraspQError, _graspq)
-    app.add_exception_handler(LoadingMeshError, _graspq)
 
     @app.exception_handler(Exception)
     async def _unhandled(request: Request, exc: Exception):
