@@ -19,6 +19,7 @@ from pydantic import BaseModel, Field, field_validator, model_validator
 from graspq.errors import InvalidInput
 from graspq.limits import DEFAULTS, LIMITS
 from graspq.meshes.metrics import METRICS, names, needs_robust
+from graspq.solvers.force_programs import OBJECTIVES
 
 from .schemas_grasp import Contact, GraspRequest, MeshId, Strict, Vec
 from .schemas_hand import HandSpec
@@ -105,7 +106,7 @@ class QualityResponse(QualityMeasures):
     timings_ms: dict[str, float] = Field(description="Computation time per measure and in total, milliseconds.")
 
 
-Objective = Literal["min_normal_sum", "min_max_normal", "max_margin", "min_norm"]
+Objective = Literal[OBJECTIVES]  # type: ignore[valid-type]
 
 
 class BodySpec(Strict):
