@@ -8,7 +8,7 @@ by side: the "before and after" of a change that must not move the numbers.
 Each checkout runs its own ``bench/<name>.py`` with its own ``.venv/bin/python``, in
 turn, ``--rounds`` times (before, after, before, after, ...), so that load on the
 machine affects both alike. Every timing leaf of the scripts' JSON (keys ending in
-``_ms`` or ``rps``/``per_s``) is paired by its path; per path the median over the rounds
+``_ms``, ``_s`` or ``rps``/``per_s``) is paired by its path; per path the median over the rounds
 (or, with ``--statistic min``, the least) is reported with after/before. Prints JSON and writes bench/results/before_after-<name>.json.
 """
 
@@ -22,7 +22,7 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-TIMING = ("_ms", "rps", "per_s", "_s_per_grasp")
+TIMING = ("_ms", "_s", "rps", "per_s", "_s_per_grasp")
 
 
 def run(tree: Path, script: str, args: list[str]) -> dict:
@@ -72,7 +72,7 @@ def main(argv=None) -> int:
         table[path] = {"before": b, "after": a, "after_over_before": (a / b) if b else None}
     result = {"benchmark": args.name, "args": rest, "rounds": args.rounds, "statistic": args.statistic,
               "before": str(args.before),
-              "figures": table}
+              "figures": table, "runs": runs}
     text = json.dumps(result, indent=1)
     print(text)
     out = ROOT / "bench" / "results" / f"before_after-{args.name}.json"
