@@ -493,8 +493,9 @@ class RankPose(Strict):
 
     @model_validator(mode="after")
     def _orientation(self):
-        if (self.quaternion_xyzw is None) == (self.matrix is None):
-            raise ValueError("give exactly one of quaternion_xyzw or matrix")
+        # both may be given (a synthesised grasp's `pose` has both); they must then agree
+        if self.quaternion_xyzw is None and self.matrix is None:
+            raise ValueError("give the orientation: quaternion_xyzw or matrix")
         return self
 
 

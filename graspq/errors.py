@@ -86,5 +86,13 @@ class Unavailable(GraspQError):
         return 507 if self.reason == "full" else 503
 
 
+class Pending(GraspQError):
+    """What the request needs is being computed by another request (a mesh's first
+    convex decomposition): retry later (503 with Retry-After). Nothing is wrong with
+    the input."""
+
+    status = 503
+
+
 def _rebuild(cls, field, reason, message, details):
     return cls(field, reason, message, **details)

@@ -14,7 +14,7 @@ from fastapi.staticfiles import StaticFiles
 
 from .errors import document_problems, install_handlers
 from .middleware import AccessLogMiddleware, BodyLimitMiddleware, ContentEncodingMiddleware, LoadShedMiddleware
-from .routers import analysis, grasps, hand, meshes, ops, plots, viewer
+from .routers import analysis, grasps, hand, meshes, ops, plots, simulate, viewer
 from .runtime import Metrics, Runtime
 from .security import add_security
 from .settings import Settings
@@ -22,7 +22,8 @@ from .store import MeshStore
 
 DESCRIPTION = """\
 Grasp analysis over REST: grasp maps, closure, epsilon/delta quality, optimal contact
-forces, and grasp synthesis and ranking on uploaded meshes.
+forces, grasp synthesis and ranking on uploaded meshes, and physics simulation of
+parallel-jaw grasps (MuJoCo).
 
 **Conventions.** SI units (metres, newtons, newton-metres). Contact normals point
 **into** the object. A wrench is `[force; torque]`: `[fx, fy, fz, tx, ty, tz]` in 3-D,
@@ -91,8 +92,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.openapi = openapi
     install_handlers(app, on_unhandled=metrics.unhandled.inc,
                      on_store_error=lambda kind: metrics.store_errors.labels(kind).inc())
-    for r in (meshes.router, analysis.router, grasps.router, ops.router, plots.router, viewer.router,
-              hand.router):
+    for r in (meshes.router, analysis.router, grasps.router, simulate.router, ops.router, plots.router,
+              viewer.router, hand.router):
         app.include_router(r)
     app.mount("/static/swagger-ui", StaticFiles(directory=str(files("fastapi_offline") / "static")),
               name="swagger-ui")

@@ -22,7 +22,7 @@ from fastapi.routing import APIRoute
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from graspq.api.fields import loc_to_field, schema_error
-from graspq.errors import GraspQError, MeshError, NotFound, Unavailable
+from graspq.errors import GraspQError, MeshError, NotFound, Pending, Unavailable
 from graspq.meshes.loading import MeshError as LoadingMeshError
 
 PROBLEM = "application/problem+json"
@@ -165,11 +165,13 @@ def _kind(e: GraspQError) -> str:
         return "unknown-mesh" if e.field == "mesh_id" else "not-found"
     if isinstance(e, Unavailable):
         return "store-full" if e.status == 507 else "store-unavailable"
+    if isinstance(e, Pending):
+        return "computation-pending"
     return "invalid-input"
 
 
 def _where(e: GraspQError) -> str:
-    if isinstance(e, Unavailable):
+    if isinstance(e, (Unavailable, Pending)):
         return "server"
     return "query" if isinstance(e, MeshError) and e.field in _QUERY_FIELDS else "body"
 

@@ -4,6 +4,7 @@ before any work is queued. Each refusal is a problem document naming the field."
 from __future__ import annotations
 
 from graspq.api import schemas as S
+from graspq.api import schemas_simulate as SS
 
 from .errors import ProblemError, field_error
 from .settings import Settings
@@ -33,11 +34,19 @@ def check_synthesis(req: S.SynthesizeRequest, settings: Settings) -> None:
                            [field_error("robust.samples", "too_many", f"at most {settings.max_robust_samples}")])
 
 
+def _too_many(n: int, limit: int, what: str, command: str) -> ProblemError:
+    return ProblemError(413, "batch-too-large",
+                        f"{n} grasps, more than the limit of {limit}; {what} larger batches offline with "
+                        f"the `{command}` command",
+                        [field_error("grasps", "too_many", f"at most {limit} grasps per request")],
+                        limit=limit, see=command)
+
+
 def check_batch(req: S.RankRequest, settings: Settings) -> None:
-    limit = settings.max_batch
-    if len(req.grasps) > limit:
-        raise ProblemError(413, "batch-too-large",
-                           f"{len(req.grasps)} grasps, more than the limit of {limit}; rank larger "
-                           "batches offline with the `graspq rank` command",
-                           [field_error("grasps", "too_many", f"at most {limit} grasps per request")],
-                           limit=limit, see="graspq rank")
+    if len(req.grasps) > settings.max_batch:
+        raise _too_many(len(req.grasps), settings.max_batch, "rank", "graspq rank")
+
+
+def check_simulate(req: SS.SimulateRequest, settings: Settings) -> None:
+    if len(req.grasps) > settings.max_simulate:
+        raise _too_many(len(req.grasps), settings.max_simulate, "simulate", "graspq rank --simulate")

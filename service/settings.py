@@ -32,6 +32,7 @@ class Settings(BaseSettings):
     max_wrenches: int = Field(1000, ge=1, description="external wrenches per /v1/forces request")
     max_batch: int = Field(10_000, ge=1, description="grasps per /v1/grasps/rank request")
     max_synthesis: int = Field(500, ge=1, description="grasps per /v1/grasps/synthesize request")
+    max_simulate: int = Field(200, ge=1, description="grasps per /v1/grasps/simulate request")
     max_robust_samples: int = Field(200, ge=1, description="robust samples per synthesis")
     max_faces: int = Field(500_000, ge=1, description="triangles per uploaded mesh")
     time_limit_s: float = Field(60.0, gt=0, description="per-request limit on the computation")

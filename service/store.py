@@ -69,6 +69,9 @@ class MeshStore:
         self.root = Path(data_dir).resolve()
         self.files = self.root / "meshes"
         self.files.mkdir(parents=True, exist_ok=True)
+        # the simulation's convex decompositions, one file per geometry (graspq.sim.decompose)
+        self.sim_cache = self.root / "sim-cache"
+        self.sim_cache.mkdir(exist_ok=True)
         self.removed_partial = self._remove_stale_partials()
         self.max_faces = max_faces
         self._lock = threading.Lock()

@@ -10,6 +10,11 @@ The decomposition is computed once per mesh: it is stored in ``cache_dir`` under
 made of the mesh's content (the bytes of its vertices and faces) and the parameters,
 so the same geometry with the same parameters never decomposes twice, whichever name
 it was uploaded under. Files are written atomically (a temporary file, then a rename).
+While one caller computes a key, others asking for the same key wait for it (an
+``flock`` on ``decomposition-<key>.lock``, which holds across threads and processes)
+and then read its file: concurrent first requests for one mesh run CoACD once. A
+caller that must not wait (a web request holding one of few threads) passes
+``wait=False`` and gets :class:`graspq.errors.Pending` instead.
 
 >>> import trimesh, tempfile
 >>> box = trimesh.creation.box(extents=(0.04, 0.05, 0.06))
@@ -20,18 +25,20 @@ it was uploaded under. Files are written atomically (a temporary file, then a re
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import json
 import os
 import tempfile
 import time
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 import trimesh
 
-from graspq.errors import InvalidInput
+from graspq.errors import InvalidInput, Pending
 
 CACHE_VERSION = "graspq-sim-decomposition-v1"
 
@@ -136,22 +143,57 @@ def _write(path: Path, parts, meta: dict) -> None:
         raise
 
 
+@contextmanager
+def _exclusive(lock: Path, wait: bool = True):
+    """Hold an exclusive ``flock`` on ``lock`` (each call opens its own descriptor, so
+    threads of one process exclude each other as processes do). ``wait=False``: raise
+    :class:`Pending` when another holds it."""
+    lock.parent.mkdir(parents=True, exist_ok=True)
+    with open(lock, "a") as f:
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
+        except BlockingIOError:
+            raise Pending("mesh_id", "decomposition_in_progress",
+                          "this mesh's convex decomposition is being computed by another request; "
+                          "retry in a while (the first decomposition of a large scan can take minutes)") from None
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
+def _cached(path: Path, key: str) -> Decomposition | None:
+    if not path.exists():
+        return None
+    try:
+        parts, meta = _read(path)
+    except (OSError, ValueError, KeyError):
+        return None
+    return Decomposition(parts, meta["method"], meta["fallback_reason"], meta["seconds"], True, key)
+
+
 def convex_parts(mesh: trimesh.Trimesh, cache_dir: str | os.PathLike | None = None,
-                 params: DecompositionParams = DecompositionParams()) -> Decomposition:
+                 params: DecompositionParams = DecompositionParams(), wait: bool = True) -> Decomposition:
     """The object's convex parts, from ``cache_dir`` when computed before.
 
     ``cache_dir``: a directory (created when missing) holding one
     ``decomposition-<key>.npz`` per mesh and parameter set; ``None`` caches nothing.
-    An unreadable cache file is recomputed and replaced.
+    An unreadable cache file is recomputed and replaced. One key is computed by one
+    caller at a time; the others wait and read its result (``wait=False``: they raise
+    :class:`graspq.errors.Pending` instead of waiting).
     """
     key = cache_key(mesh, params)
-    path = Path(cache_dir) / f"decomposition-{key}.npz" if cache_dir is not None else None
-    if path is not None and path.exists():
-        try:
-            parts, meta = _read(path)
-            return Decomposition(parts, meta["method"], meta["fallback_reason"], meta["seconds"], True, key)
-        except (OSError, ValueError, KeyError):
-            pass
+    if cache_dir is None:
+        return _compute(mesh, params, None, key)
+    path = Path(cache_dir) / f"decomposition-{key}.npz"
+    found = _cached(path, key)
+    if found is not None:
+        return found
+    with _exclusive(path.with_suffix(".lock"), wait):
+        return _cached(path, key) or _compute(mesh, params, path, key)
+
+
+def _compute(mesh: trimesh.Trimesh, params: DecompositionParams, path: Path | None, key: str) -> Decomposition:
     t0 = time.perf_counter()
     parts, method, reason = compute_parts(mesh, params)
     seconds = time.perf_counter() - t0

@@ -265,7 +265,8 @@ def simulate_grasps(mesh: LoadedMesh, poses, openings=None, *, mass: float | Non
                     density: float | None = None, friction: float = 0.5,
                     gripper: ParallelJawGripper = ParallelJawGripper(),
                     protocol: Protocol = Protocol(), cache_dir=None,
-                    decomposition: DecompositionParams = DecompositionParams()) -> Simulation:
+                    decomposition: DecompositionParams = DecompositionParams(),
+                    wait: bool = True) -> Simulation:
     """Simulate the parallel-jaw grasps ``poses`` of ``mesh`` with MuJoCo.
 
     - ``poses``: (N, 4, 4) (or one (4, 4)) transforms from the gripper frame to the
@@ -279,13 +280,15 @@ def simulate_grasps(mesh: LoadedMesh, poses, openings=None, *, mass: float | Non
     - ``friction``: the pads' Coulomb mu (torsional friction 2 mu a / 3 as in the
       analytic model).
     - ``cache_dir``: where the convex decomposition is kept (``None``: not cached).
+    - ``wait``: when another caller is computing this mesh's decomposition, wait for it
+      (True) or raise :class:`graspq.errors.Pending` (False).
 
     Raises :class:`graspq.errors.InvalidInput` with field ``poses``, ``poses[i]``,
     ``openings``, ``openings[i]``, ``friction``, ``mass`` or ``density``.
     """
     poses, openings = _check(poses, openings, gripper, friction, mass, density)
     body, _ = rigid_body(mesh, mass=mass, density=density)
-    parts = convex_parts(mesh.mesh, cache_dir, decomposition)
+    parts = convex_parts(mesh.mesh, cache_dir, decomposition, wait)
     t0 = time.perf_counter()
     runner = _Runner(parts.parts, ModelSpec(body, gripper, float(friction), protocol))
     model_ms = 1000 * (time.perf_counter() - t0)

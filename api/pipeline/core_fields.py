@@ -11,7 +11,7 @@ from __future__ import annotations
 from contextlib import contextmanager
 from typing import Callable, Iterator, Mapping
 
-from graspq.errors import GraspQError, InvalidInput, NotFound, Unavailable
+from graspq.errors import GraspQError, InvalidInput, NotFound, Pending, Unavailable
 
 #: how a core error's field becomes a request field: a table, or a function (None: the default)
 Names = Mapping[str, str] | Callable[[GraspQError], "str | None"]
@@ -39,10 +39,11 @@ def renamed(e: GraspQError, default: str, names: Names | None = None, prefix: st
 @contextmanager
 def request_fields(default: str, names: Names | None = None, prefix: str | None = None) -> Iterator[None]:
     """Run core code, renaming what it rejects (see :func:`renamed`). A missing mesh
-    or an unavailable store is not the input's fault and passes unchanged."""
+    or an unavailable store (or a result another request is computing) is not the
+    input's fault and passes unchanged."""
     try:
         yield
-    except (NotFound, Unavailable):
+    except (NotFound, Unavailable, Pending):
         raise
     except GraspQError as e:
         raise renamed(e, default, names, prefix) from None

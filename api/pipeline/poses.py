@@ -35,11 +35,30 @@ def rotation(rows, field: str) -> np.ndarray:
 
 
 def pose_rotation(pose: S.RankPose, field: str) -> np.ndarray:
-    """The rotation (3, 3) of a jaw pose, from its unit quaternion or its matrix
-    (``field`` names the pose, e.g. ``grasps[3]``)."""
+    """The rotation (3, 3) of a jaw pose, from its unit quaternion or its matrix, or
+    both when they agree (``field`` names the pose, e.g. ``grasps[3]``)."""
+    R = None
     if pose.quaternion_xyzw is not None:
         n = float(quaternion_norm(pose.quaternion_xyzw))
         if abs(n - 1.0) > DEFAULTS.unit_tolerance:
             raise InvalidInput(f"{field}.quaternion_xyzw", "not_unit", f"has length {n:.6g}; must be 1")
-        return matrix_from_quaternion(pose.quaternion_xyzw)
-    return rotation(pose.matrix, f"{field}.matrix")
+        R = matrix_from_quaternion(pose.quaternion_xyzw)
+    if pose.matrix is None:
+        return R
+    Rm = rotation(pose.matrix, f"{field}.matrix")
+    if R is not None and np.max(np.abs(R - Rm)) > DEFAULTS.rotation_tolerance:
+        raise InvalidInput(f"{field}.matrix", "conflict", "is not the rotation of quaternion_xyzw; "
+                           "give one of them, or both agreeing")
+    return Rm
+
+
+def pose_matrix(pose: S.RankPose, field: str) -> np.ndarray:
+    """The 4x4 gripper-to-object transform of a jaw pose: its rotation
+    (:func:`pose_rotation`) and its ``position`` (the grasp centre).
+
+    >>> pose_matrix(S.RankPose(position=[0, 0, 0.1], quaternion_xyzw=[0, 0, 0, 1]), "grasps[0]")[:3, 3]
+    array([0. , 0. , 0.1])
+    """
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = pose_rotation(pose, field), pose.position
+    return T
