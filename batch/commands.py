@@ -50,6 +50,11 @@ def add_parsers(sub) -> None:
     r.add_argument("--progress", choices=["auto", "rich", "json", "none"], default="auto",
                    help="progress display: rich bar on stderr (auto), JSON lines on stdout, or none")
     r.add_argument("--quiet", "-q", action="store_true", help="no progress output")
+    r.add_argument("--simulate", metavar="JSON", default=None, help=(
+        "simulate every jaw grasp on MuJoCo (adds the sim_* columns): the settings of POST "
+        "/v1/grasps/simulate less mesh_id and grasps, as JSON text or @FILE, e.g. '{\"density\": 500}' "
+        "(exactly one of mass or density); a manifest line's own `simulate` takes precedence. "
+        "Decompositions are cached in DIR/sim-cache"))
     _request_options(r)
     s = sub.add_parser("synthesize", help="synthesize ranked grasps on one mesh, as JSON",
                        description="Prints (or writes with --out) the answer of POST /v1/grasps/synthesize.")
@@ -64,13 +69,7 @@ def add_parsers(sub) -> None:
 def _request_body(args) -> dict:
     body: dict = {}
     if args.request:
-        text = args.request
-        if text.startswith("@"):
-            with open(text[1:], encoding="utf-8") as f:
-                text = f.read()
-        body = json.loads(text)
-        if not isinstance(body, dict):
-            raise ValueError("--request must be a JSON object")
+        body = _json_option(args.request, "--request")
     if args.gripper is not None or "gripper" not in body:
         body["gripper"] = {"type": args.gripper or "parallel_jaw"}
     if args.contacts is not None:
@@ -85,6 +84,17 @@ def _request_body(args) -> dict:
         if not isinstance(robust, dict):
             raise ValueError("`robust` must be an object to take --robust-samples")
         body["robust"] = {**robust, "samples": args.robust_samples}
+    return body
+
+
+def _json_option(text: str, name: str) -> dict:
+    """An option's JSON object, from the text or from @FILE."""
+    if text.startswith("@"):
+        with open(text[1:], encoding="utf-8") as f:
+            text = f.read()
+    body = json.loads(text)
+    if not isinstance(body, dict):
+        raise ValueError(f"{name} must be a JSON object")
     return body
 
 
@@ -104,9 +114,14 @@ def _rank(args) -> int:
         print(f"graspq: --request: {exc}", file=sys.stderr)
         return 2
     try:
+        simulate = _json_option(args.simulate, "--simulate") if args.simulate is not None else None
+    except (OSError, ValueError) as exc:
+        print(f"graspq: --simulate: {exc}", file=sys.stderr)
+        return 2
+    try:
         summary = run(args.manifest, args.out, scheduler=args.scheduler, workers=args.workers,
                       chunk_size=args.chunk_size, progress=make_progress(args.progress, args.quiet),
-                      directory_request=body, units=args.units)
+                      directory_request=body, units=args.units, simulate=simulate)
     except RunError as exc:
         print(f"graspq: {exc}", file=sys.stderr)
         return 2

@@ -24,11 +24,12 @@ from functools import lru_cache
 import numpy as np
 from pydantic import ValidationError
 
-from graspq.api import domain
+from graspq.api import domain, domain_simulate
 from graspq.api import schemas as S
+from graspq.api import schemas_simulate as SS
 from graspq.api.fields import schema_error
-from graspq.api.pipeline import pose_rotation
-from graspq.errors import GraspQError, NotFound
+from graspq.api.pipeline import pose_matrix
+from graspq.errors import GraspQError, InvalidInput, NotFound
 from graspq.meshes.gripper import quaternion_xyzw
 from graspq.meshes.identity import mesh_id_for
 from graspq.meshes.loading import DEFAULT_MAX_FACES, LoadedMesh, MeshError, load_mesh
@@ -134,10 +135,8 @@ def _synthesize_with_epsilon(req: S.SynthesizeRequest, store: LocalMeshes) -> di
 def _grasp_geometry(g: S.RankContacts | S.RankPose, i: int) -> dict:
     if isinstance(g, S.RankContacts):
         return {"positions": [c.position for c in g.contacts], "normals": [c.normal for c in g.contacts]}
-    R = pose_rotation(g, f"grasps[{i}]")
-    T = np.eye(4)
-    T[:3, :3], T[:3, 3] = R, g.position
-    q = g.quaternion_xyzw if g.quaternion_xyzw is not None else np.reshape(quaternion_xyzw(R), 4).tolist()
+    T = pose_matrix(g, f"grasps[{i}]")
+    q = g.quaternion_xyzw if g.quaternion_xyzw is not None else np.reshape(quaternion_xyzw(T[:3, :3]), 4).tolist()
     return {"pose_matrix": T.tolist(), "pose_quaternion_xyzw": list(q), "opening": g.opening}
 
 
@@ -164,6 +163,40 @@ def rank_rows(req: S.RankRequest, store: LocalMeshes, metrics: list[str], start:
             row[m] = v[i]
         rows.append(row)
     return rows
+
+
+#: the simulation's columns -> the fields of its per-grasp result
+SIM_COLUMNS = {"sim_success": "success", "sim_reason": "reason", "sim_slip_distance": "slip_distance",
+               "sim_slip_rotation": "slip_rotation", "sim_lost_at": "lost_at",
+               "sim_contact_points": "contact_points", "sim_approach_collision": "approach_collision"}
+
+
+def simulate_rows(rows: list[dict], grasps: list[dict], settings: dict, store: LocalMeshes,
+                  cache_dir: str | None) -> dict:
+    """Add the simulation's columns to ``rows`` (one per grasp of ``grasps``, the jaw
+    poses as POST /v1/grasps/simulate takes them), from ``domain_simulate.simulate``'s
+    answer; returns its decomposition summary. Errors name ``simulate.<field>``, or
+    ``grasps[i]...`` for a pose."""
+    if not rows:
+        return {}
+    body = {**settings, "mesh_id": store.mesh_id, "grasps": grasps}
+    try:
+        req = SS.SimulateRequest.model_validate(body)
+        result = domain_simulate.simulate(req, store, cache_dir)
+    except GraspQError as exc:
+        raise exc if exc.field.startswith("grasps") else exc.at("simulate") from None
+    except ValidationError as exc:
+        e = schema_error(exc.errors()[0])
+        raise InvalidInput(e.field if e.field.startswith("grasps") else f"simulate.{e.field}", e.reason,
+                          e.message) from None
+    for row, r in zip(rows, result["results"]):
+        row.update({col: r[key] for col, key in SIM_COLUMNS.items()})
+    return result["decomposition"]
+
+
+def _synthesized_poses(rows: list[dict]) -> list[dict]:
+    return [{"position": [r[3] for r in row["pose_matrix"][:3]], "matrix": row["pose_matrix"],
+             "quaternion_xyzw": row["pose_quaternion_xyzw"], "opening": row["opening"]} for row in rows]
 
 
 # ----------------------------------------------------------------------------- tasks
@@ -193,6 +226,7 @@ def run_task(task: dict) -> dict:
                         exc.message, phase="load")
     t_load = time.perf_counter() - t0
     body = {**task["request"], "mesh_id": store.mesh_id}
+    decomposition = None
     try:
         if task["kind"] == "synthesize":
             req = S.SynthesizeRequest.model_validate(body)
@@ -202,6 +236,9 @@ def run_task(task: dict) -> dict:
             seed = chunk_seed(body.get("seed", 0), task["chunk"])
             req = S.RankRequest.model_validate({**body, "seed": seed})  # body: this chunk's grasps
             rows = rank_rows(req, store, task["metrics"], task["start"])
+        if task.get("simulate") is not None:
+            grasps = body["grasps"] if task["kind"] == "rank" else _synthesized_poses(rows)
+            decomposition = simulate_rows(rows, grasps, task["simulate"], store, task.get("sim_cache"))
     except GraspQError as exc:
         return _failure(_global_index(exc.field, task.get("start", 0)), exc.reason, exc.message,
                         phase="compute")
@@ -211,7 +248,7 @@ def run_task(task: dict) -> dict:
     except Exception as exc:  # a solver or geometry error: recorded, the run goes on
         tb = traceback.format_exception_only(type(exc), exc)[-1].strip()
         return _failure("object", type(exc).__name__, tb, phase="compute")
-    return {"ok": True, "rows": rows, "seed": seed, "load_s": t_load,
+    return {"ok": True, "rows": rows, "seed": seed, "load_s": t_load, "decomposition": decomposition,
             "seconds": time.perf_counter() - t0}
 
 

@@ -10,9 +10,17 @@ A manifest is a JSONL file, one object a line::
 ``synthesize`` holds the body of ``POST /v1/grasps/synthesize`` less ``mesh_id``; a
 line with ``grasps`` holds the body of ``POST /v1/grasps/rank`` less ``mesh_id`` at its
 top level, plus an optional ``metrics`` list of further metrics to report per grasp.
-Both are validated with the service's own models (:mod:`service.schemas`). Or the
+Both are validated with the service's own models (:mod:`graspq.api.schemas`). Or the
 manifest is a directory: every mesh file under it becomes one synthesis object with
 the same request.
+
+A line may also ask for the physics simulation of its parallel-jaw grasps:
+``"simulate": {"mass": 0.6, "protocol": {...}}``, the body of ``POST
+/v1/grasps/simulate`` less ``mesh_id`` and ``grasps`` (exactly one of ``mass`` or
+``density``; ``friction`` and ``gripper`` default to the line's own). ``graspq rank
+--simulate JSON`` gives it to every line that has none. Only jaw poses can be
+simulated: a line of contact sets (or a point-contact synthesis) with ``simulate`` is
+a failure naming ``simulate``.
 
 A bad line is not an exception: it becomes a failure naming the line and the field.
 Each valid object gets a fingerprint (SHA-256 of its normalised spec), which marks its
@@ -34,6 +42,7 @@ from graspq.meshes.loading import FORMATS
 from graspq.meshes.ranking import ROBUST
 
 from graspq.api import schemas as S
+from graspq.api import schemas_simulate as SS
 from graspq.api.fields import schema_error
 
 #: A syntactically valid mesh id used only to validate a line (the real one is the hash
@@ -60,6 +69,9 @@ class LineHeader(BaseModel):
         "Mesh format; default: from the file extension."))
     metrics: list[S.RankMetric] = Field(default_factory=list, description=(
         "Rank lines only: further metrics to report for every grasp (the order uses `metric`)."))
+    simulate: dict | None = Field(None, description=(
+        "Simulate every grasp (POST /v1/grasps/simulate's settings: mass or density, friction, gripper, "
+        "protocol, decomposition); adds the sim_* columns."))
 
 
 _HEADER = set(LineHeader.model_fields)
@@ -84,6 +96,7 @@ class ObjectSpec:
     chunk_size: int
     fingerprint: str = ""
     chunks: list[tuple[int, int]] = field(default_factory=list)
+    simulate: dict | None = None  # the simulation's settings (SimulateSettings as JSON), or None
 
 
 @dataclass
@@ -115,6 +128,8 @@ def fingerprint(spec: ObjectSpec) -> str:
     key = {"v": FINGERPRINT_VERSION, "id": spec.id, "mesh": spec.mesh, "format": spec.format,
            "units": spec.units, "scale": spec.scale, "kind": spec.kind, "request": spec.request,
            "metrics": spec.metrics, "chunk_size": spec.chunk_size if robust else None}
+    if spec.simulate is not None:  # a changed mass or protocol is another object's result
+        key["simulate"] = spec.simulate
     return hashlib.sha256(json.dumps(key, sort_keys=True, allow_nan=False).encode()).hexdigest()
 
 
@@ -141,13 +156,37 @@ def _pydantic_failure(line: int, oid: str | None, exc: ValidationError, prefix: 
     return LineFailure(line, oid, fld or "line", f.reason, f.message)
 
 
-def parse_line(obj, line: int, base: Path, chunk_size: int = DEFAULT_CHUNK) -> ObjectSpec | LineFailure:
+def _simulation(settings: dict, req, kind: str, line: int, oid: str) -> dict | LineFailure:
+    """A line's ``simulate`` settings, validated, with the line's friction and gripper
+    where it gives none; or the failure naming ``simulate``."""
+    if not isinstance(settings, dict):
+        return LineFailure(line, oid, "simulate", "dict_type", "must be an object")
+    if kind == "rank" and not isinstance(req.grasps[0], S.RankPose):
+        return LineFailure(line, oid, "simulate", "needs_poses", "only parallel-jaw poses can be simulated; "
+                           "this line's grasps are contact sets")
+    if kind == "synthesize" and not isinstance(req.gripper, S.ParallelJawSpec):
+        return LineFailure(line, oid, "simulate", "needs_poses", "only parallel-jaw grasps can be simulated; "
+                           "this line synthesises point contacts (synthesize.gripper)")
+    own = {"friction": req.friction}
+    if kind == "synthesize":
+        own["gripper"] = req.gripper.model_dump(mode="json", exclude_none=True)
+    try:
+        sim = SS.SimulateSettings.model_validate({**own, **settings})
+    except ValidationError as exc:
+        return _pydantic_failure(line, oid, exc, "simulate")
+    return sim.model_dump(mode="json", exclude_none=True)
+
+
+def parse_line(obj, line: int, base: Path, chunk_size: int = DEFAULT_CHUNK,
+               simulate: dict | None = None) -> ObjectSpec | LineFailure:
     """One manifest line (already parsed JSON) -> an :class:`ObjectSpec` or a failure.
 
     >>> r = parse_line({"mesh": "x.stl", "synthesize": {"gripper": {"type": "parallel_jaw"}, "count": 0}},
     ...                3, Path("/data"))
     >>> (r.line, r.field, r.reason)
     (3, 'synthesize.count', 'greater_than_equal')
+
+    ``simulate``: the simulation settings for a line that gives none (``--simulate``).
     """
     if not isinstance(obj, dict):
         return LineFailure(line, None, "line", "not_an_object", "each line must be a JSON object")
@@ -195,22 +234,28 @@ def parse_line(obj, line: int, base: Path, chunk_size: int = DEFAULT_CHUNK) -> O
     else:
         return LineFailure(line, oid, "synthesize", "missing",
                            "a line needs `synthesize` (options) or `grasps` (grasps to rank)")
+    sim = head.simulate if head.simulate is not None else simulate
+    if sim is not None:
+        sim = _simulation(sim, req, kind, line, oid)
+        if isinstance(sim, LineFailure):
+            return sim
     body = req.model_dump(mode="json", exclude={"mesh_id"}, exclude_none=True)
     spec = ObjectSpec(line, oid, str(path), fmt, head.units, head.scale, kind, body, metrics, n,
-                      chunk_size)
+                      chunk_size, simulate=sim)
     spec.fingerprint = fingerprint(spec)
     spec.chunks = chunk_ranges(n, chunk_size) if kind == "rank" else [(0, n)]
     return spec
 
 
 def read_manifest(path: str | os.PathLike, chunk_size: int = DEFAULT_CHUNK,
-                  directory_request: dict | None = None, units: str = "m"
+                  directory_request: dict | None = None, units: str = "m", simulate: dict | None = None
                   ) -> tuple[list[ObjectSpec], list[LineFailure]]:
-    """All objects of a manifest file or directory, in order, and the lines that failed.
-    Raises ``FileNotFoundError`` when ``path`` does not exist."""
+    """All objects of a manifest file or directory, in order, and the lines that failed
+    (``simulate``: the simulation settings of every line that gives none). Raises
+    ``FileNotFoundError`` when ``path`` does not exist."""
     p = Path(path)
     if p.is_dir():
-        return _read_directory(p, chunk_size, directory_request or {}, units)
+        return _read_directory(p, chunk_size, directory_request or {}, units, simulate)
     if not p.exists():
         raise FileNotFoundError(str(p))
     specs, failures, seen = [], [], {}
@@ -224,7 +269,7 @@ def read_manifest(path: str | os.PathLike, chunk_size: int = DEFAULT_CHUNK,
             except (json.JSONDecodeError, ValueError) as exc:
                 failures.append(LineFailure(no, None, "line", "malformed_json", f"not valid JSON: {exc}"))
                 continue
-            r = parse_line(obj, no, p.parent.resolve(), chunk_size)
+            r = parse_line(obj, no, p.parent.resolve(), chunk_size, simulate)
             if isinstance(r, ObjectSpec) and r.id in seen:
                 r = LineFailure(no, r.id, "id", "duplicate", f"id {r.id!r} is already used on line {seen[r.id]}")
             if isinstance(r, LineFailure):
@@ -239,12 +284,12 @@ def _reject_constant(name: str):
     raise ValueError(f"{name} is not allowed (JSON has no NaN or infinity)")
 
 
-def _read_directory(root: Path, chunk_size: int, request: dict, units: str):
+def _read_directory(root: Path, chunk_size: int, request: dict, units: str, simulate: dict | None):
     files = sorted(q for q in root.rglob("*") if q.is_file() and q.suffix.lower().lstrip(".") in FORMATS)
     specs, failures = [], []
     for no, q in enumerate(files, 1):
         rel = q.relative_to(root).as_posix()
         r = parse_line({"id": rel, "mesh": rel, "units": units, "synthesize": request}, no, root.resolve(),
-                       chunk_size)
+                       chunk_size, simulate)
         (failures if isinstance(r, LineFailure) else specs).append(r)
     return specs, failures

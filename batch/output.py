@@ -24,6 +24,10 @@ as JSON text, so measures asked with ``quality_metrics`` are all kept) and ``see
 synthesis ranking's own measure), even when ``quality_metrics`` leaves it out of
 ``quality``; their ``force_closure_margin`` is the exact-closure margin of
 ``quality.force_closure`` when it is closed, 0 when not, null when not asked.
+With ``simulate`` (jaw grasps only), the MuJoCo simulation's result per grasp
+(docs/simulation.md): ``sim_success``, ``sim_reason``, ``sim_slip_distance`` (m),
+``sim_slip_rotation`` (rad), ``sim_lost_at``, ``sim_contact_points`` and
+``sim_approach_collision``; null without ``simulate``.
 """
 
 from __future__ import annotations
@@ -53,6 +57,9 @@ SCHEMA = pa.schema([
     ("robust_epsilon", _F), ("robust_lower", _F), ("robust_std_epsilon", _F),
     ("force_closure_probability", _F), ("robust_samples", pa.int32()),
     ("quality", pa.string()), ("seed", pa.int64()),
+    ("sim_success", pa.bool_()), ("sim_reason", pa.string()), ("sim_slip_distance", _F),
+    ("sim_slip_rotation", _F), ("sim_lost_at", pa.string()), ("sim_contact_points", pa.int32()),
+    ("sim_approach_collision", pa.bool_()),
 ])
 OBJECTS = "objects"
 GRASPS = "grasps.parquet"

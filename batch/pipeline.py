@@ -24,17 +24,21 @@ from .executors import make_executor
 from .jobs import run_task
 from .manifest import DEFAULT_CHUNK, ObjectSpec, read_manifest
 
+SIM_CACHE = "sim-cache"  # under the output directory
+
 
 class RunError(Exception):
     """The run could not start (no manifest, the output is locked, no scheduler)."""
 
 
-def _tasks(spec: ObjectSpec, max_faces: int):
+def _tasks(spec: ObjectSpec, max_faces: int, out: Path):
     for c, (a, b) in enumerate(spec.chunks):
         request = spec.request if spec.kind == "synthesize" else {**spec.request, "grasps": spec.request["grasps"][a:b]}
         yield {"kind": spec.kind, "mesh": spec.mesh, "format": spec.format, "units": spec.units,
                "scale": spec.scale, "request": request, "metrics": spec.metrics,
-               "chunk": c, "start": a, "max_faces": max_faces}
+               "chunk": c, "start": a, "max_faces": max_faces, "simulate": spec.simulate,
+               # the convex decompositions, shared by every object and run (on Dask: a shared path)
+               "sim_cache": str((out / SIM_CACHE).resolve())}
 
 
 def _lock(out: Path):
@@ -49,9 +53,11 @@ def _lock(out: Path):
 
 def run(manifest: str | os.PathLike, out: str | os.PathLike, *, scheduler: str | None = None,
         workers: int | None = None, chunk_size: int = DEFAULT_CHUNK, progress=None,
-        directory_request: dict | None = None, units: str = "m", max_faces: int | None = None) -> dict:
+        directory_request: dict | None = None, units: str = "m", max_faces: int | None = None,
+        simulate: dict | None = None) -> dict:
     """Run the manifest into ``out``; returns the summary (also written to
-    ``out/summary.json``), whose ``exit_status`` is the command's."""
+    ``out/summary.json``), whose ``exit_status`` is the command's. ``simulate``: the
+    simulation settings of every object that gives none (``graspq rank --simulate``)."""
     from graspq.meshes.loading import DEFAULT_MAX_FACES
 
     from .progress import QuietProgress
@@ -62,7 +68,7 @@ def run(manifest: str | os.PathLike, out: str | os.PathLike, *, scheduler: str |
     started = datetime.now(UTC).isoformat(timespec="seconds")
     out = Path(out)
     try:
-        specs, line_failures = read_manifest(manifest, chunk_size, directory_request, units)
+        specs, line_failures = read_manifest(manifest, chunk_size, directory_request, units, simulate)
     except FileNotFoundError:
         raise RunError(f"no such manifest: {manifest}") from None
     t_manifest = time.perf_counter() - t_start
@@ -121,7 +127,7 @@ def run(manifest: str | os.PathLike, out: str | os.PathLike, *, scheduler: str |
 def _drive(ex, todo: list[ObjectSpec], out: Path, progress, max_faces: int):
     """Submit ``todo``'s tasks with a bounded window; write objects as they complete."""
     window = max(2, 2 * ex.workers)
-    queue = ((s, t) for s in todo for t in _tasks(s, max_faces))
+    queue = ((s, t) for s in todo for t in _tasks(s, max_faces, out))
     pending: dict = {}                       # future -> (spec, chunk index)
     parts: dict[int, dict] = {}              # spec.line -> {chunk: result}
     failed: set[int] = set()
@@ -184,7 +190,10 @@ def _drive(ex, todo: list[ObjectSpec], out: Path, progress, max_faces: int):
                 chunks = [got[c] for c in range(len(spec.chunks))]
                 table = output.object_table(spec, chunks)
                 seconds = sum(c["seconds"] for c in chunks)
-                output.write_object(out, spec, table, {"seconds": seconds, "chunks": len(chunks)})
+                info = {"seconds": seconds, "chunks": len(chunks)}
+                if spec.simulate is not None:
+                    info["decomposition"] = next((c["decomposition"] for c in chunks if c["decomposition"]), None)
+                output.write_object(out, spec, table, info)
                 parts.pop(spec.line)
                 done_objects.append({"id": spec.id, "line": spec.line, "status": "done",
                                      "grasps": table.num_rows, "seconds": seconds})

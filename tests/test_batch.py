@@ -450,3 +450,73 @@ def test_pool_workers_exit_when_the_run_is_killed_alone(manifest, tmp_path):
             os.killpg(proc.pid, signal.SIGKILL)  # whatever is left of this test's own run
         except ProcessLookupError:
             pass
+
+
+SHORT_PROTOCOL = {"shake_axes": ["x", "rz"], "lift_time": 0.3, "hold_time": 0.05}
+
+
+def test_rank_simulate_adds_the_sim_columns_and_resumes(tmp_path):
+    ball = {"id": "ball", "mesh": str(MESHES / "ycb_tennis_ball.obj"),
+            "synthesize": {"gripper": {"type": "parallel_jaw"}, "count": 3, "seed": 1},
+            "simulate": {"mass": 0.058, "protocol": SHORT_PROTOCOL}}
+    # poses to rank, simulated with the --simulate settings; the last starts too wide for the gripper
+    poses = {"id": "cube-poses", "mesh": str(MESHES / "trimesh_unit_cube.STL"), "units": "cm",
+             "grasps": [{"position": [0, 0, 0], "quaternion_xyzw": [0, 0, 0, 1], "opening": 0.02},
+                        {"position": [0.3, 0, 0], "quaternion_xyzw": [0, 0, 0, 1]}]}
+    plain = {"id": "plain", "mesh": str(MESHES / "trimesh_unit_cube.STL"), "units": "cm",
+             "grasps": [{"position": [0, 0, 0], "quaternion_xyzw": [0, 0, 0, 1]}]}
+    m = _write(tmp_path / "m.jsonl", [ball, poses])
+    simulate = json.dumps({"density": 1000, "protocol": SHORT_PROTOCOL, "decomposition": {"method": "convex_hull"}})
+    out = tmp_path / "out"
+    r = graspq("rank", str(m), "--out", str(out), "--simulate", simulate, "--quiet")
+    assert r.returncode == 0, r.stderr
+    t = _rows(out)
+    sim_cols = [c for c in t.column_names if c.startswith("sim_")]
+    assert sim_cols == ["sim_success", "sim_reason", "sim_slip_distance", "sim_slip_rotation", "sim_lost_at",
+                        "sim_contact_points", "sim_approach_collision"]
+    rows = t.to_pylist()
+    assert all(x["sim_success"] is not None and x["sim_contact_points"] is not None for x in rows)
+    balls = [x for x in rows if x["object"] == "ball"]
+    assert len(balls) == 3 and all(x["sim_success"] for x in balls)  # synthesised tennis-ball grasps hold
+    cube = {x["grasp_index"]: x for x in rows if x["object"] == "cube-poses"}
+    assert cube[1]["sim_reason"] == "no_contact" and cube[1]["sim_lost_at"] == "close"  # 30 cm away
+    # the same answers as the API's operation on the same poses
+    from graspq.api import domain_simulate
+    from graspq.api.schemas_simulate import SimulateRequest
+    from graspq.batch.jobs import load_object_mesh
+
+    store = load_object_mesh({"mesh": ball["mesh"], "format": "obj", "units": "m", "scale": 1.0})
+    grasps = [{"position": x["pose_matrix"][0][3:] + x["pose_matrix"][1][3:] + x["pose_matrix"][2][3:],
+               "matrix": x["pose_matrix"], "opening": x["opening"]} for x in balls]
+    req = SimulateRequest.model_validate({**ball["simulate"], "mesh_id": store.mesh_id, "grasps": grasps})
+    got = domain_simulate.simulate(req, store, out / "sim-cache")
+    assert got["decomposition"]["cached"]  # the run's cache, under the output directory
+    assert [x["sim_slip_distance"] for x in balls] == [g["slip_distance"] for g in got["results"]]
+    assert [x["sim_success"] for x in balls] == [g["success"] for g in got["results"]]
+    # resumable: a rerun skips both; a changed protocol is a different object
+    again = run(m, out, workers=1, simulate=json.loads(simulate))
+    assert again["objects"]["skipped_already_complete"] == 2 and again["objects"]["done_this_run"] == 0
+    ball["simulate"]["protocol"] = {**SHORT_PROTOCOL, "hold_time": 0.1}
+    _write(m, [ball, poses, plain])
+    changed = run(m, out, workers=1, simulate=json.loads(simulate))
+    assert changed["exit_status"] == 0
+    assert sorted(o["id"] for o in changed["objects_this_run"]) == ["ball", "plain"]
+    assert _rows(out).filter(pc.equal(_rows(out)["object"], "plain"))["sim_success"].null_count == 0
+
+
+@pytest.mark.parametrize("line,field,reason", [
+    ({"mesh": "a.stl", "grasps": [{"contacts": [{"position": [0, 0, 0], "normal": [1, 0, 0]}]}],
+      "simulate": {"mass": 1.0}}, "simulate", "needs_poses"),
+    ({"mesh": "a.stl", "synthesize": {"gripper": {"type": "point_contacts"}}, "simulate": {"mass": 1.0}},
+     "simulate", "needs_poses"),
+    ({"mesh": "a.stl", "synthesize": {"gripper": {"type": "parallel_jaw"}}, "simulate": {}}, "simulate.mass",
+     "value_error"),
+    ({"mesh": "a.stl", "synthesize": {"gripper": {"type": "parallel_jaw"}},
+      "simulate": {"mass": 1.0, "protocol": {"lift_height": -1}}}, "simulate.protocol.lift_height",
+     "greater_than_equal"),
+    ({"mesh": "a.stl", "synthesize": {"gripper": {"type": "parallel_jaw"}}, "simulate": 3}, "simulate",
+     "dict_type"),
+])
+def test_bad_simulate_lines_name_the_field(line, field, reason):
+    r = parse_line(line, 2, Path("/data"))
+    assert (r.line, r.field, r.reason) == (2, field, reason), r
