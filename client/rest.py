@@ -57,6 +57,12 @@ def _grasp(contacts: Sequence[ContactDict], **fields: Any) -> dict:
     return {"contacts": list(contacts), **{k: v for k, v in fields.items() if v is not None}}
 
 
+def _simulation(mesh_id: str, grasps: Sequence[dict], mass: float | None, density: float | None,
+                **fields: Any) -> dict:
+    given = {"mass": mass, "density": density}  # the server refuses both or neither
+    return {"mesh_id": mesh_id, "grasps": list(grasps), **{k: v for k, v in given.items() if v is not None}, **fields}
+
+
 def _mesh_request(source: str | PathLike | bytes, format: str | None, units: str, scale: float):
     if isinstance(source, (bytes, bytearray)):
         data = bytes(source)
@@ -148,6 +154,13 @@ class GraspQClient:
         return self._post("/v1/grasps/rank", {"mesh_id": mesh_id, "grasps": list(grasps),
                                               "metric": metric, **fields})
 
+    def simulate(self, mesh_id: str, grasps: Sequence[dict], *, mass: float | None = None,
+                 density: float | None = None, **fields: Any) -> dict:
+        """POST /v1/grasps/simulate: jaw poses (as synthesize returns each grasp's ``pose``),
+        exactly one of ``mass`` (kg) or ``density`` (kg/m^3); ``friction``, ``gripper``,
+        ``protocol``, ``decomposition`` as keywords. One result per grasp, in order."""
+        return self._post("/v1/grasps/simulate", _simulation(mesh_id, grasps, mass, density, **fields))
+
     def rank_stream(self, mesh_id: str, grasps: Sequence[dict], metric: str = "epsilon_l1",
                     **fields: Any) -> Iterator[dict]:
         body = {"mesh_id": mesh_id, "grasps": list(grasps), "metric": metric, **fields}
@@ -231,3 +244,8 @@ class AsyncGraspQClient:
                    **fields: Any) -> dict:
         return await self._post("/v1/grasps/rank", {"mesh_id": mesh_id, "grasps": list(grasps),
                                                     "metric": metric, **fields})
+
+    async def simulate(self, mesh_id: str, grasps: Sequence[dict], *, mass: float | None = None,
+                       density: float | None = None, **fields: Any) -> dict:
+        """POST /v1/grasps/simulate (see :meth:`GraspQClient.simulate`)."""
+        return await self._post("/v1/grasps/simulate", _simulation(mesh_id, grasps, mass, density, **fields))

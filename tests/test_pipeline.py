@@ -99,6 +99,16 @@ def test_motion_states_rotations_and_poses():
     q = [0, 0, np.sin(np.pi / 4), np.cos(np.pi / 4)]
     pose = S.RankPose(position=[0, 0, 0], quaternion_xyzw=q)
     np.testing.assert_allclose(P.pose_rotation(pose, "grasps[0]"), Rz, atol=1e-12)
+    # a synthesised grasp's pose, as it comes: both orientations, agreeing; a 4x4 gives its rotation
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = Rz, [0.1, 0.2, 0.3]
+    both = S.RankPose(position=[0.1, 0.2, 0.3], quaternion_xyzw=q, matrix=T.tolist(), opening=0.05)
+    np.testing.assert_allclose(P.pose_matrix(both, "grasps[0]"), T, atol=1e-12)
+    with pytest.raises(InvalidInput) as err:
+        P.pose_rotation(both.model_copy(update={"quaternion_xyzw": [0, 0, 0, 1]}), "grasps[2]")
+    assert (err.value.field, err.value.reason) == ("grasps[2].matrix", "conflict")
+    with pytest.raises(ValueError, match="orientation"):
+        S.RankPose(position=[0, 0, 0])
     flipped = req.model_copy(update={"trajectory": [S.MotionStateSpec(rotation=np.diag([1, 1, -1.0]).tolist())]})
     with pytest.raises(InvalidInput) as err:
         P.motion_states(flipped)

@@ -36,6 +36,9 @@ def test_readme_curl_examples_run(server, tmp_path):
     assert sorted(x["index"] for x in ranked) == list(range(5))  # every pose comes back, sorted by value
     values = [x["value"] for x in ranked]
     assert values == sorted(values, reverse=True)
+    simulated = json.loads(next(line for line in out.splitlines() if line.startswith('{"decomposition"')))
+    assert simulated["decomposition"]["method"] == "coacd" and len(simulated["results"]) == 2
+    assert all(set(r) == {"success", "reason", "slip_distance"} for r in simulated["results"])
     assert '"field":"contacts[0].normal"' in out
     with Image.open(tmp_path / "wrench_space.png") as im:
         assert im.size == (800, 400)

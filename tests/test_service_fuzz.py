@@ -3,10 +3,11 @@ budget (at least 1,000 generated requests in all, valid and invalid ones). No an
 be a 5xx, and every answer must conform to the document: a documented status, the
 documented content type, and a body that validates against the documented schema.
 
-The server runs with small limits (a few contacts, small synthesis and ranking budgets)
-so that valid requests stay cheap: the budget goes to the shape of requests, not to
-expensive computations. A real mesh is uploaded first, and half of the generated bodies
-that carry a ``mesh_id`` get its id, so the mesh endpoints are fuzzed past "unknown mesh".
+The server runs with small limits (a few contacts, small synthesis, ranking and
+simulation budgets) so that valid requests stay cheap: the budget goes to the shape of
+requests, not to expensive computations. A real mesh is uploaded first, and half of the
+generated bodies that carry a ``mesh_id`` get its id, so the mesh endpoints are fuzzed
+past "unknown mesh".
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ NEGATIVE_PER_OPERATION = 30  # requests that break it (each must be a 4xx)
 MIN_REQUESTS = 1000
 FUZZ_LIMITS = {"GRASPQ_MAX_CONTACTS": "4", "GRASPQ_MAX_WRENCHES": "8", "GRASPQ_MAX_BATCH": "8",
                "GRASPQ_MAX_SYNTHESIS": "3", "GRASPQ_MAX_ROBUST_SAMPLES": "3", "GRASPQ_TIME_LIMIT_S": "60",
-               "GRASPQ_MAX_FACES": "20000", "GRASPQ_MAX_INFLIGHT": "64"}
+               "GRASPQ_MAX_FACES": "20000", "GRASPQ_MAX_INFLIGHT": "64", "GRASPQ_MAX_SIMULATE": "2"}
 CHECKS = ("not_a_server_error", "status_code_conformance", "content_type_conformance",
           "response_schema_conformance", "negative_data_rejection")
 
