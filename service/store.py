@@ -71,7 +71,10 @@ class MeshStore:
         self.files.mkdir(parents=True, exist_ok=True)
         # the simulation's convex decompositions, one file per geometry (graspq.sim.decompose)
         self.sim_cache = self.root / "sim-cache"
-        self.sim_cache.mkdir(exist_ok=True)
+        try:
+            self.sim_cache.mkdir(exist_ok=True)
+        except OSError:  # a read-only directory still serves its meshes; the simulation then caches nothing
+            pass
         self.removed_partial = self._remove_stale_partials()
         self.max_faces = max_faces
         self._lock = threading.Lock()

@@ -178,9 +178,10 @@ def convex_parts(mesh: trimesh.Trimesh, cache_dir: str | os.PathLike | None = No
 
     ``cache_dir``: a directory (created when missing) holding one
     ``decomposition-<key>.npz`` per mesh and parameter set; ``None`` caches nothing.
-    An unreadable cache file is recomputed and replaced. One key is computed by one
-    caller at a time; the others wait and read its result (``wait=False``: they raise
-    :class:`graspq.errors.Pending` instead of waiting).
+    An unreadable cache file is recomputed and replaced; a cache directory that cannot
+    be written is not used. One key is computed by one caller at a time; the others
+    wait and read its result (``wait=False``: they raise :class:`graspq.errors.Pending`
+    instead of waiting).
     """
     key = cache_key(mesh, params)
     if cache_dir is None:
@@ -189,8 +190,11 @@ def convex_parts(mesh: trimesh.Trimesh, cache_dir: str | os.PathLike | None = No
     found = _cached(path, key)
     if found is not None:
         return found
-    with _exclusive(path.with_suffix(".lock"), wait):
-        return _cached(path, key) or _compute(mesh, params, path, key)
+    try:
+        with _exclusive(path.with_suffix(".lock"), wait):
+            return _cached(path, key) or _compute(mesh, params, path, key)
+    except OSError:  # no lock in a directory that cannot be written: compute without the cache
+        return _compute(mesh, params, None, key)
 
 
 def _compute(mesh: trimesh.Trimesh, params: DecompositionParams, path: Path | None, key: str) -> Decomposition:
@@ -198,6 +202,9 @@ def _compute(mesh: trimesh.Trimesh, params: DecompositionParams, path: Path | No
     parts, method, reason = compute_parts(mesh, params)
     seconds = time.perf_counter() - t0
     if path is not None:
-        _write(path, parts, {"parts": len(parts), "method": method, "fallback_reason": reason,
-                             "seconds": seconds, "params": asdict(params)})
+        try:
+            _write(path, parts, {"parts": len(parts), "method": method, "fallback_reason": reason,
+                                 "seconds": seconds, "params": asdict(params)})
+        except OSError:  # a full or read-only cache costs recomputing next time, not this answer
+            pass
     return Decomposition(tuple(parts), method, reason, seconds, False, key)

@@ -232,13 +232,16 @@ def hull_distance(W: np.ndarray, time_limit: float = DEFAULTS.solver_time_limit_
     """Euclidean distance from the origin to conv(columns of W (D, M)); SOCP (Clarabel).
 
     min t  s.t.  ||W lambda|| <= t,  lambda >= 0,  sum lambda = 1.
+
+    NaN when the solver does not finish (numerically hopeless wrenches, e.g. contacts
+    10,000 km from a centimetre object): undecided, which answers show as null.
     """
     D, M = W.shape
     prog = _distance_program(W)
     sol = solve_clarabel(prog, ("hull_distance", D, M), lambda: _distance_program(np.ones((D, M))),
                          time_limit)
     if sol.status != "optimal":
-        raise RuntimeError(f"distance to the wrench hull failed: {sol.status}")
+        return float("nan")
     return max(float(sol.x[-1]), 0.0)
 
 

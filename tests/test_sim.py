@@ -120,6 +120,13 @@ def test_decomposition_is_cached_by_content(tmp_path, monkeypatch):
     assert second.outcomes[0].as_dict() | {"wall_ms": 0} == first.outcomes[0].as_dict() | {"wall_ms": 0}
 
 
+def test_a_cache_that_cannot_be_written_is_not_used(cube, tmp_path):
+    blocked = tmp_path / "file"
+    blocked.write_text("not a directory")
+    s = sim(cube, 1.0, cache_dir=blocked / "cache", protocol=SHORT)
+    assert s.outcomes[0].success and not s.decomposition.cached
+
+
 def test_hull_fallback_is_reported(cube, tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "coacd", None)  # import coacd raises ImportError
     s = sim(cube, 1.0, cache_dir=tmp_path, decomposition=DecompositionParams(),
