@@ -20,7 +20,7 @@ from graspq.errors import InvalidInput
 from graspq.limits import DEFAULTS, LIMITS
 from graspq.meshes.metrics import METRICS, names, needs_robust
 
-from .schemas_grasp import Contact, GraspRequest, MeshId, Strict, Vec
+from .schemas_grasp import Contact, GraspRequest, MeshId, OptionalNumber, Strict, Vec
 from .schemas_hand import HandSpec
 
 QUALITY_METRICS = names("quality")
@@ -404,15 +404,15 @@ class RobustSpec(Strict):
 
 class ParallelJawSpec(Strict):
     type: Literal["parallel_jaw"]
-    max_opening: float | None = Field(None, gt=0, le=2, description="Maximum jaw opening, m (default 0.08).")
-    finger_thickness: float | None = Field(None, gt=0, le=1, description="m (default 0.02)")
-    finger_width: float | None = Field(None, gt=0, le=1, description="m (default 0.02)")
-    finger_length: float | None = Field(None, gt=0, le=1, description="m (default 0.054)")
-    tip_depth: float | None = Field(None, gt=0, le=1, description="m (default 0.01)")
-    palm_width: float | None = Field(None, gt=0, le=4, description="m (default 0.204)")
-    palm_depth: float | None = Field(None, gt=0, le=2, description="m (default 0.063)")
-    palm_height: float | None = Field(None, gt=0, le=2, description="m (default 0.06)")
-    pad_radius: float | None = Field(None, gt=0, le=1, description="Finger pad radius a, m (gamma = 2 mu a / 3).")
+    max_opening: OptionalNumber = Field(None, gt=0, le=2, description="Maximum jaw opening, m (default 0.08).")
+    finger_thickness: OptionalNumber = Field(None, gt=0, le=1, description="m (default 0.02)")
+    finger_width: OptionalNumber = Field(None, gt=0, le=1, description="m (default 0.02)")
+    finger_length: OptionalNumber = Field(None, gt=0, le=1, description="m (default 0.054)")
+    tip_depth: OptionalNumber = Field(None, gt=0, le=1, description="m (default 0.01)")
+    palm_width: OptionalNumber = Field(None, gt=0, le=4, description="m (default 0.204)")
+    palm_depth: OptionalNumber = Field(None, gt=0, le=2, description="m (default 0.063)")
+    palm_height: OptionalNumber = Field(None, gt=0, le=2, description="m (default 0.06)")
+    pad_radius: OptionalNumber = Field(None, gt=0, le=1, description="Finger pad radius a, m (gamma = 2 mu a / 3).")
 
 
 class PointContactsSpec(Strict):

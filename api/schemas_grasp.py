@@ -8,15 +8,25 @@ the object; quality measures use torques about ``center`` divided by ``torque_sc
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal
+from typing import Annotated, Literal, Optional
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, field_validator
 
 from graspq.limits import DEFAULTS, LIMITS
 from graspq.meshes.identity import MESH_ID_PATTERN
 
 UNIT_TOL = DEFAULTS.unit_tolerance
 
+def _not_bool(v):
+    # pydantic's lax mode reads true as 1.0; a length or a mass given as true is a mistake
+    if isinstance(v, bool):
+        raise ValueError("must be a number, not true or false")
+    return v
+
+
+#: a float (or an optional one) that refuses JSON true/false; the schema is float's
+Number = Annotated[float, BeforeValidator(_not_bool)]
+OptionalNumber = Annotated[Optional[float], BeforeValidator(_not_bool)]
 Vec = list[float]
 MAX_COORD = 1e7  # metres: positions farther from the origin are refused (a sanity bound)
 Coord = Annotated[float, Field(ge=-MAX_COORD, le=MAX_COORD)]

@@ -22,7 +22,7 @@ from graspq.sim import Protocol
 from graspq.sim.protocol import INTEGRATORS, PHASES, SHAKE_AXES
 
 from .schemas import ParallelJawSpec, RankPose
-from .schemas_grasp import MeshId, Strict
+from .schemas_grasp import MeshId, Number, OptionalNumber, Strict
 
 #: simulated steps per grasp (the protocol's duration / timestep) a request may ask for;
 #: the default protocol takes about 1,030
@@ -78,8 +78,8 @@ PROTOCOL_FIELDS: dict[str, tuple[str, dict]] = {
     "contact_grace": ("A pad that touched nothing this long has lost the object, s.", {"ge": 0, "le": 1}),
 }
 
-_TYPES = {"float": float, "int": int, "bool": bool, "str": Integrator,
-          "tuple[str, ...]": list[ShakeAxis], "tuple[float, float, float]": list[float]}
+_TYPES = {"float": Number, "int": int, "bool": bool, "str": Integrator,
+          "tuple[str, ...]": list[ShakeAxis], "tuple[float, float, float]": list[Number]}
 
 
 def _protocol_field(f):
@@ -131,13 +131,13 @@ class SimulateSettings(Strict):
     """The simulation's settings: everything but the mesh and the grasps (also the batch
     manifest's ``simulate``)."""
 
-    mass: float | None = Field(None, ge=1e-4, le=1e3, description=(
+    mass: OptionalNumber = Field(None, ge=1e-4, le=1e3, description=(
         "Mass of the object, kg (1e-4 to 1e3). Give exactly one of mass or density; the inertia is "
         "the mesh's, scaled to it."), examples=[0.603])
-    density: float | None = Field(None, ge=1.0, le=1e5, description=(
+    density: OptionalNumber = Field(None, ge=1.0, le=1e5, description=(
         "Uniform density, kg/m^3 (1 to 1e5): mass = density x mesh volume (of the convex hull when "
         "the mesh is not closed)."), examples=[1000.0])
-    friction: float = Field(DEFAULTS.friction, **LIMITS.bounds("friction"), description=(
+    friction: Number = Field(DEFAULTS.friction, **LIMITS.bounds("friction"), description=(
         "Coulomb friction mu of the pads on the object (dimensionless, > 0); the pads' torsional "
         "friction is 2 mu a / 3 as in the analytic model."), examples=[0.5])
     gripper: ParallelJawSpec | None = Field(None, description=(

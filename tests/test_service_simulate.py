@@ -100,6 +100,8 @@ def test_simulate_bad_inputs(http, meshes):
     assert_problem(post(grasps=[{**POSE, "matrix": [[0, -1, 0], [1, 0, 0], [0, 0, 1]]}]), 422, "grasps[0].matrix")
     assert_problem(post(grasps=[{**POSE, "opening": 0.5}]), 422, "grasps[0].opening")
     assert_problem(post(mass=-0.1), 422, "mass")
+    assert_problem(post(mass=True), 422, "mass")  # not read as 1 kg
+    assert_problem(post(gripper={"type": "parallel_jaw", "palm_height": True}), 422, "gripper.palm_height")
     assert_problem(post(density=1000.0), 422, "density")  # both
     assert_problem(http.post("/v1/grasps/simulate", json={k: v for k, v in base.items() if k != "mass"}),
                    422, "mass")  # neither
