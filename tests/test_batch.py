@@ -493,6 +493,11 @@ def test_rank_simulate_adds_the_sim_columns_and_resumes(tmp_path):
     assert got["decomposition"]["cached"]  # the run's cache, under the output directory
     assert [x["sim_slip_distance"] for x in balls] == [g["slip_distance"] for g in got["results"]]
     assert [x["sim_success"] for x in balls] == [g["success"] for g in got["results"]]
+    # on Dask, the same rows
+    dask = graspq("rank", str(m), "--out", str(tmp_path / "dask"), "--simulate", simulate, "--scheduler", "local:2",
+                  "--quiet")
+    assert dask.returncode == 0, dask.stderr
+    assert _rows(tmp_path / "dask").equals(t)
     # resumable: a rerun skips both; a changed protocol is a different object
     again = run(m, out, workers=1, simulate=json.loads(simulate))
     assert again["objects"]["skipped_already_complete"] == 2 and again["objects"]["done_this_run"] == 0
