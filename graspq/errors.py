@@ -93,6 +93,14 @@ class Unavailable(GraspQError):
         return 507 if self.reason == "full" else 503
 
 
+class Pending(GraspQError):
+    """What the request needs is being computed by another request (a mesh's first
+    convex decomposition): retry later (503 with Retry-After). Nothing is wrong with
+    the input."""
+
+    status = 503
+
+
 def _copy(cls, state: dict, args: tuple) -> GraspQError:
     out = Exception.__new__(cls)
     out.__dict__.update(state)
