@@ -93,7 +93,7 @@ GRAPH = {m: imports_of(m) for m in MODULES}
 # inside a layer: module prefix -> the prefixes of that layer it may import (the layers
 # below are free); the longest matching prefix applies
 INNER = {
-    "graspq.service.routers": ("graspq.service.errors", "graspq.service.limits", "graspq.service.runtime",
+    "graspq.service.routers": ("graspq.service.errors", "graspq.service.request_limits", "graspq.service.runtime",
                                "graspq.service.settings"),
     "graspq.service.middleware": ("graspq.service.middleware", "graspq.service.errors", "graspq.service.runtime",
                                   "graspq.service.settings"),

@@ -7,7 +7,7 @@ from fastapi import APIRouter, Depends
 from graspq.api import domain
 from graspq.api import schemas as S
 from ..errors import StrictJSONRoute
-from ..limits import check_contacts, check_loads
+from ..request_limits import check_contacts, check_loads
 from ..runtime import Runtime, runtime
 
 router = APIRouter(prefix="/v1", tags=["analysis"], route_class=StrictJSONRoute)

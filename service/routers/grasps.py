@@ -10,7 +10,7 @@ from fastapi.responses import StreamingResponse
 from graspq.api import domain
 from graspq.api import schemas as S
 from ..errors import StrictJSONRoute
-from ..limits import check_batch, check_synthesis
+from ..request_limits import check_batch, check_synthesis
 from ..runtime import Runtime, runtime
 
 router = APIRouter(prefix="/v1/grasps", tags=["grasps"], route_class=StrictJSONRoute)

@@ -7,7 +7,7 @@ from fastapi import APIRouter, Depends
 from graspq.api import domain_hand
 from graspq.api import schemas_hand as SH
 from ..errors import StrictJSONRoute
-from ..limits import check_contacts
+from ..request_limits import check_contacts
 from ..runtime import Runtime, runtime
 
 router = APIRouter(prefix="/v1/hand", tags=["hands"], route_class=StrictJSONRoute)

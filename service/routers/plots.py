@@ -8,7 +8,7 @@ from fastapi.responses import Response
 from graspq.api import domain_plots
 from graspq.api.schemas_viewer import PlotRequest
 from ..errors import StrictJSONRoute
-from ..limits import check_contacts
+from ..request_limits import check_contacts
 from ..runtime import Runtime, runtime
 
 router = APIRouter(prefix="/v1/grasps", tags=["grasps"], route_class=StrictJSONRoute)

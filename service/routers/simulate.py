@@ -15,7 +15,7 @@ from fastapi import APIRouter, Depends
 from graspq.api import domain_simulate
 from graspq.api import schemas_simulate as SS
 from ..errors import StrictJSONRoute
-from ..limits import check_simulate
+from ..request_limits import check_simulate
 from ..runtime import Runtime, runtime
 
 router = APIRouter(prefix="/v1/grasps", tags=["grasps"], route_class=StrictJSONRoute)
