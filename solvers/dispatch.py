@@ -97,8 +97,11 @@ def _qpsolvers(p: ForceProblem, time_limit: float = DEFAULTS.solver_time_limit_s
 
 
 def _forces_cvxpy(p: ForceProblem, time_limit: float = DEFAULTS.solver_time_limit_s) -> Solution:
-    return _reference().optimal_forces_cvxpy(p.grasp, p.g, p.w, p.objective, p.f_max, p.cone, p.m, env=p.env,
-                                             joint_torques=p.joint_torques, torque_limits=p.torque_limits)
+    sol = _reference().optimal_forces_cvxpy(p.grasp, p.g, p.w, p.objective, p.f_max, p.cone, p.m, env=p.env,
+                                            joint_torques=p.joint_torques, torque_limits=p.torque_limits)
+    if p.objective == "max_margin":  # the reference maximises s; every backend reports the minimised -s
+        sol.objective = -sol.objective
+    return sol
 
 
 def _torque_scaling_cvxpy(p: ForceProblem, time_limit: float = DEFAULTS.solver_time_limit_s) -> Solution:

@@ -253,7 +253,7 @@ def _finish(grasp, g, G, pinv, N, layout, ws, scale, sol: Solution, backend, f_m
             tmargin[i] = normals[i] - abs(f[layout.torsion(i)]) / grasp.torsion[g, i]
             fmargin[i] = min(fmargin[i], tmargin[i])
     residual = float(np.linalg.norm((G @ f + env_ws + ws) / scale))
-    value = -sol.objective if objective == "max_margin" and backend != "cvxpy" else sol.objective
+    value = -sol.objective if objective == "max_margin" else sol.objective  # programs minimise -s
     hand = G @ f
     extra = {"hand_wrench": hand / scale}
     if J_f is not None:
