@@ -135,6 +135,21 @@ def antipodal_lines(mesh: trimesh.Trimesh, gripper: ParallelJawGripper, friction
     return deduplicate(lines, dedup_distance, dedup_angle)
 
 
+def lever_arms(lines: JawGrasps, point) -> np.ndarray:
+    """Distance (N,) [m] from ``point`` (3,) to each closing line (the line through the
+    grasp centre along its axis): the arm of a force at ``point`` (the weight at the
+    centre of mass) about the grasp.
+
+    >>> l = JawGrasps(np.array([[0.0, 0, 0], [0, 0.1, 0]]), np.array([[1.0, 0, 0], [0, 1.0, 0]]),
+    ...               np.array([0.05, 0.05]), np.zeros((2, 3)))
+    >>> lever_arms(l, [0.3, 0.02, 0.0]).round(3).tolist()
+    [0.02, 0.3]
+    """
+    r = np.asarray(point, float) - lines.center
+    along = np.einsum("ij,ij->i", r, lines.axis)[:, None] * lines.axis
+    return np.linalg.norm(r - along, axis=1)
+
+
 def with_approaches(lines: JawGrasps, approaches: int = 8) -> JawGrasps:
     """Each line with ``approaches`` approach directions evenly around its axis, line by line."""
     base, other = _ring_basis(lines.axis)

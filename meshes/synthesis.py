@@ -20,9 +20,9 @@ from graspq.limits import DEFAULTS
 from .gripper import CollisionChecker, ParallelJawGripper
 from .jaw_check import JawCheck, check_jaw_grasps
 from .metrics import DEFAULT_METRIC, Evaluation, Task, names, needs_robust, needs_task
-from .parallel_jaw import JawGrasps, antipodal_lines, with_approaches
+from .parallel_jaw import JawGrasps, antipodal_lines, lever_arms, with_approaches
 from .patches import DEFAULT_PATCH_CONTACTS, JawPatches, PatchContacts, concatenate
-from .ranking import best_first, constant_torsion, contact_evaluation, task_inputs
+from .ranking import best_first, constant_torsion, contact_evaluation, default_task, task_inputs
 from .robust import Perturbation, RobustQuality, robust_jaw_quality, robust_quality
 
 METRICS = names("synthesis")
@@ -30,6 +30,12 @@ METRICS = names("synthesis")
 #: TASK_CANDIDATES in all (``preselect``'s default for it: 10 grasps choose among 100).
 TASK_PRESELECT = 10
 TASK_CANDIDATES = 100
+#: Surface samples for the closing lines of a task metric (at least; 8 per requested
+#: grasp beyond 100): the lines nearest the centre of mass are tried first, and a
+#: denser sampling gives more of them (bench/validity.py: the power drill's top 10 held
+#: 40 % of the time with 200 samples tried best aligned first, 100 % with 800 tried
+#: nearest the centre of mass first).
+TASK_SURFACE_SAMPLES = 800
 
 
 @dataclass
@@ -92,7 +98,11 @@ def synthesize_parallel_jaw(mesh: trimesh.Trimesh, center, torque_scale: float, 
 
     Closing lines come from :func:`meshes.parallel_jaw.antipodal_lines`
     (``surface_samples`` points, by default 4 per requested grasp and at least 200),
-    best aligned with the friction cones first. Block by block in that order, each line
+    best aligned with the friction cones first. For a task metric the lines are tried
+    nearest the object's centre of mass first instead (their lever arm,
+    :func:`meshes.parallel_jaw.lever_arms`: the weight's torque about the grasp is what
+    the pads' friction must hold, and every line already lies in the friction cones),
+    from at least ``TASK_SURFACE_SAMPLES`` points. Block by block in that order, each line
     is tried with ``approaches`` approach directions around it: the approach orients the
     pads, so each (line, approach) pose gets its own patches, the full check of
     :mod:`meshes.jaw_check` (too wide, collision on the approach path, no contact) and,
@@ -107,10 +117,14 @@ def synthesize_parallel_jaw(mesh: trimesh.Trimesh, center, torque_scale: float, 
     _check_metric(metric, robust)
     if not (isinstance(count, int) and count >= 1):
         raise InvalidInput("count", "out_of_range", "must be a positive integer")
+    by_task = needs_task(metric)
     if preselect is None:  # a task metric is cheap enough to choose among more candidates
-        preselect = max(1, min(TASK_PRESELECT, TASK_CANDIDATES // count)) if needs_task(metric) else 1
-    n_samples = surface_samples or max(200, 4 * count)
+        preselect = max(1, min(TASK_PRESELECT, TASK_CANDIDATES // count)) if by_task else 1
+    n_samples = surface_samples or (max(TASK_SURFACE_SAMPLES, 8 * count) if by_task else max(200, 4 * count))
     lines = antipodal_lines(mesh, gripper, friction, samples=n_samples, seed=seed, best_first=True)
+    if by_task and len(lines):
+        com = (task or default_task(mesh)).center_of_mass
+        lines = lines.take(np.argsort(lever_arms(lines, com), kind="stable"))
     if len(lines) == 0:
         return _empty_jaw(mesh, metric, friction, gripper, contacts_per_jaw)
     wanted = max(count * preselect, count)

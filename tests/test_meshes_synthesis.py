@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from graspq.meshes.metrics import DEFAULT_METRIC
+from graspq.meshes.metrics import DEFAULT_METRIC, Task
 import trimesh
 
 from graspq import solvers
@@ -217,3 +217,25 @@ def test_synthesis_without_any_collision_free_pose_returns_nothing():
     r = synthesize_parallel_jaw(lm.mesh, d["center"], d["torque_scale"], count=5, robust=QUICK,
                                 gripper=ParallelJawGripper(max_opening=0.02))
     assert len(r.grasps) == 0 and r.epsilon_l1.size == 0
+
+
+def test_task_synthesis_tries_the_lines_nearest_the_centre_of_mass_first():
+    """A 0.4 m bar: every closing line across it is perfectly antipodal, and only the
+    weight's lever arm about the grasp tells them apart. Ranked by a task metric, the
+    grasps sit at the bar's middle; ranked by epsilon_l1 (lines in sampling order,
+    which spreads them along the bar) they need not."""
+    from graspq.meshes.parallel_jaw import antipodal_lines, lever_arms
+
+    bar = trimesh.creation.box(extents=[0.4, 0.04, 0.04])
+    gripper = ParallelJawGripper()
+    r = synthesize_parallel_jaw(bar, [0.0, 0.0, 0.0], 0.2, count=10, robust=None)
+    assert r.metric == DEFAULT_METRIC and len(r.grasps) == 10
+    assert np.abs(r.grasps.center[:, 0]).max() < 0.01
+    lines = antipodal_lines(bar, gripper, samples=800, best_first=True)
+    arms = lever_arms(lines, [0.0, 0.0, 0.0])
+    assert arms.max() > 0.15  # the lines spread over the bar; only the order is the task's
+    # a centre of mass elsewhere on the bar moves the grasps with it
+    far = synthesize_parallel_jaw(bar, [0.0, 0.0, 0.0], 0.2, count=10, robust=None,
+                                  task=Task(1.0, (0.15, 0.0, 0.0)))
+    assert np.abs(far.grasps.center[:, 0] - 0.15).max() < 0.01
+    assert far.task_values[DEFAULT_METRIC].min() > 0
