@@ -220,7 +220,7 @@ def synthesize(req: S.SynthesizeRequest, meshes: MeshSource) -> dict:
     with P.request_fields("gripper", SYNTHESIS_FIELDS):
         if jaw:
             kw = dict(count=req.count, gripper=gripper, friction=req.friction,
-                      cone_edges=req.cone_edges, seed=req.seed)
+                      cone_edges=req.cone_edges, seed=req.seed, separation=P.separation(req.separation))
             r = synthesize_parallel_jaw(lm.mesh, dflt["center"], dflt["torque_scale"],
                                         metric=metric, robust=rob, task=P.task(req, lm), **kw)
             ranked = r.task_values.get(metric)
@@ -242,7 +242,7 @@ def synthesize(req: S.SynthesizeRequest, meshes: MeshSource) -> dict:
                                           count=req.count, model=g.model, friction=req.friction,
                                           torsional_friction=g.torsional_friction if g.model == "soft" else 0.0,
                                           robust=rob, cone_edges=req.cone_edges, seed=req.seed,
-                                          metric=metric)
+                                          metric=metric, separation=P.separation(req.separation))
             for i in range(len(r.positions)):
                 grasps.append({"rank": i,
                                "contacts": _contacts(r.positions[i], r.normals[i], r.model, r.friction,
@@ -253,7 +253,8 @@ def synthesize(req: S.SynthesizeRequest, meshes: MeshSource) -> dict:
             _fill_quality(grasps, dflt, req.cone_edges, set(req.quality_metrics), computed_quality(r))
     t["total"] = (time.perf_counter() - t0) * 1e3
     return plain({"grasps": grasps, "metric": metric, "pose_frame": req.pose_frame, "center": dflt["center"],
-                  "torque_scale": dflt["torque_scale"], "candidates_considered": considered,
+                  "torque_scale": dflt["torque_scale"], "cone_edges": req.cone_edges,
+                  "separation": req.separation.model_dump(), "candidates_considered": considered,
                   "timings_ms": t})
 
 

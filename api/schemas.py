@@ -12,6 +12,8 @@ registry (:mod:`meshes.metrics`), defaults and bounds from :mod:`graspq.limits`.
 
 from __future__ import annotations
 
+import math
+
 from typing import Annotated, Literal, Union
 
 from pydantic import BaseModel, Field, field_validator, model_validator
@@ -414,6 +416,17 @@ class RobustSpec(Strict):
     object_rotation_sigma: float = Field(0.0, ge=0, le=3.2, description="Parallel jaws: object rotation error (std of the angle), rad.")
 
 
+class SeparationSpec(Strict):
+    distance: float = Field(DEFAULTS.separation_distance, ge=0, le=10, description=(
+        "m. Two returned grasps whose contact sets lie within this distance of each other (symmetric "
+        "Hausdorff distance; for parallel jaws the two patch centroids, either jaw first) are the same "
+        "grasp, and only the better is returned (non-maximum suppression, docs/synthesis.md). 0 returns "
+        "near-duplicates too."))
+    approach_angle: float = Field(DEFAULTS.separation_angle, ge=0, le=math.pi, description=(
+        "rad. Parallel jaws: grasps on the same contacts whose approaches differ by at least this angle "
+        "are distinct. The default, pi, lets no approach alone separate two grasps."))
+
+
 GripperPreset = Literal["franka_panda", "robotiq_2f85", "custom"]
 #: the dimensions of the custom box gripper (meshes/gripper.py ParallelJawGripper.custom);
 #: a preset's geometry is fixed, so they are refused with any other preset
@@ -512,6 +525,8 @@ class SynthesizeRequest(TaskFields):
         "that predicts simulated success best (bench/validity.py); for point contacts epsilon_l1 (the task "
         "metrics are for parallel jaws)."))
     robust: RobustSpec | None = Field(None, description="Monte Carlo perturbation for robust statistics.")
+    separation: SeparationSpec = Field(default_factory=SeparationSpec, description=(
+        "How different the returned grasps must be: distinct contacts, optionally distinct approaches."))
     cone_edges: int = Field(DEFAULTS.cone_edges, **LIMITS.bounds("cone_edges"))
     seed: int = Field(0, **LIMITS.bounds("seed"), description="Random seed: the same request gives the same answer.")
     quality_metrics: list[QualityMetric] = Field(
@@ -567,8 +582,14 @@ class SynthesizeResponse(BaseModel):
     grasps: list[SynthesizedGrasp]
     metric: str
     pose_frame: PoseFrame = Field("grasp_center", description="The frame of the grasps' `pose` (as asked).")
-    center: list[float]
-    torque_scale: float
+    center: list[float] = Field(description=(
+        "c: the point every reported torque (and so every epsilon) is taken about, the mesh's centre of "
+        "mass. To reproduce a grasp's numbers with POST /v1/quality, send its `contacts` with this "
+        "`center`, this `torque_scale` and this `cone_edges` (or with the same `mesh_id`): without them "
+        "/v1/quality takes c at the origin and rho = 1, and epsilon changes."))
+    torque_scale: float = Field(description="rho: torques are divided by it, the mesh's characteristic length, m.")
+    cone_edges: int = Field(description="The edges of the linearised friction cones the numbers were computed with.")
+    separation: SeparationSpec = Field(description="The suppression of near-duplicates applied (as asked).")
     candidates_considered: int | None = None
     timings_ms: dict[str, float]
 

@@ -10,6 +10,7 @@ Change a number here and every layer, the OpenAPI document and the docs follow.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 
@@ -25,6 +26,8 @@ class Defaults:
     unit_tolerance: float = 1e-6     # |‖n‖ - 1| accepted for a unit vector
     rotation_tolerance: float = 1e-6  # |RᵀR - I| accepted for a rotation, absolute part
     rotation_rtol: float = 1e-5      # and relative part, as numpy.allclose(RᵀR, I)
+    separation_distance: float = 0.01  # m: synthesised grasps' contacts at least this far apart
+    separation_angle: float = math.pi  # rad: approaches this far apart also separate (pi: never)
 
 
 @dataclass(frozen=True)

@@ -17,6 +17,7 @@ from graspq import solvers
 from graspq.errors import InvalidInput
 from graspq.limits import DEFAULTS
 
+from .distinct import Separation, distinct_first
 from .gripper import CollisionChecker, ParallelJawGripper
 from .jaw_check import JawCheck, check_jaw_grasps
 from .metrics import DEFAULT_METRIC, Evaluation, Task, names, needs_robust, needs_task
@@ -93,8 +94,9 @@ def synthesize_parallel_jaw(mesh: trimesh.Trimesh, center, torque_scale: float, 
                             surface_samples: int | None = None,
                             preselect: int | None = None, approaches: int = 8,
                             contacts_per_jaw: int = DEFAULT_PATCH_CONTACTS,
-                            task: Task | None = None) -> JawSynthesis:
-    """``count`` valid parallel-jaw grasps ranked by ``metric``.
+                            task: Task | None = None,
+                            separation: Separation = Separation()) -> JawSynthesis:
+    """``count`` valid, distinct parallel-jaw grasps ranked by ``metric``.
 
     Closing lines come from :func:`meshes.parallel_jaw.antipodal_lines`
     (``surface_samples`` points, by default 4 per requested grasp and at least 200),
@@ -107,8 +109,11 @@ def synthesize_parallel_jaw(mesh: trimesh.Trimesh, center, torque_scale: float, 
     pads, so each (line, approach) pose gets its own patches, the full check of
     :mod:`meshes.jaw_check` (too wide, collision on the approach path, no contact) and,
     when valid, the nominal epsilon_l1 of its patch contacts; this stops once
-    ``preselect * count`` valid poses that are force closed (epsilon_l1 > 0) are found. The best of those by nominal epsilon_l1
-    get the pose-level robust statistics (:func:`meshes.robust.robust_jaw_quality`), and
+    ``preselect * count`` valid poses that are force closed (epsilon_l1 > 0) and distinct
+    (:mod:`meshes.distinct`: patch centroids at least ``separation.distance`` apart, or
+    approaches ``separation.approach_angle`` apart) are found. Of each group of
+    duplicates the best by nominal epsilon_l1 is a candidate; the candidates get the
+    pose-level robust statistics (:func:`meshes.robust.robust_jaw_quality`), and
     the ranking metric picks the final ``count``; a task metric (``gravity_resistance``,
     ``max_disturbance``, ``perturbation_closure``) is computed for those candidates with
     ``task`` (:func:`meshes.ranking.candidate_task`) and picks them. Ties keep the
@@ -129,53 +134,77 @@ def synthesize_parallel_jaw(mesh: trimesh.Trimesh, center, torque_scale: float, 
         return _empty_jaw(mesh, metric, friction, gripper, contacts_per_jaw)
     wanted = max(count * preselect, count)
     checker = CollisionChecker(mesh, gripper)
-    block = max(wanted // (2 * approaches), 4)
+    # a task metric chooses among ``wanted`` poses, of which at least ``count`` distinct
+    # (more when its choice suppresses some); the others rank ``wanted`` distinct ones
+    distinct_needed = count if by_task else wanted
+    per_line = approaches if separation.approach_angle < np.pi else 1  # distinct poses a line can give
+    block = max(wanted // (2 * approaches), distinct_needed // (2 * per_line), 4)
     picked: list[JawGrasps] = []
     found: list[JawCheck] = []
     eps_parts = []
-    total = considered = 0
-    for start in range(0, len(lines), block):
-        poses = with_approaches(lines.take(np.arange(start, min(start + block, len(lines)))), approaches)
-        check = check_jaw_grasps(mesh, poses, gripper, checker, contacts_per_jaw=contacts_per_jaw)
-        considered += len(poses)
-        ok = np.flatnonzero(check.valid)
-        if not len(ok):
-            continue
-        c = check.contacts
-        batch = solvers.make_grasp(c.positions[ok], c.normals[ok], friction=friction, model="hard",
-                                   center=center, torque_scale=torque_scale)
-        eps = np.atleast_1d(solvers.epsilon_l1(batch, cone_edges))
-        ok, eps = ok[eps > 0], eps[eps > 0]  # closed at the nominal pose
-        picked.append(poses.take(ok))
-        found.append(check.take(ok))
-        eps_parts.append(eps)
-        total += len(ok)
-        if total >= wanted:
-            break
-    if total == 0:  # every pose of every line is invalid or not closed
-        return _empty_jaw(mesh, metric, friction, gripper, contacts_per_jaw, considered)
-    grasps = JawGrasps(*(np.concatenate([getattr(g, f) for g in picked])
-                         for f in ("center", "axis", "opening", "approach")))
-    patches = concatenate([f.patches for f in found])
-    positions = np.concatenate([f.contacts.positions for f in found])
-    normals = np.concatenate([f.contacts.normals for f in found])
-    eps = np.concatenate(eps_parts)
-    order = best_first("epsilon_l1", eps)[:wanted]
-    rq = None
-    task_value = None
+    total = considered = start = 0
+    kept_contacts, kept_approach = np.zeros((0, 2, 3)), np.zeros((0, 3))  # distinct so far
+
+    def collect():
+        """Check lines block by block until enough valid, closed, distinct poses are found."""
+        nonlocal total, considered, start, kept_contacts, kept_approach
+        while start < len(lines) and not (total >= wanted and len(kept_contacts) >= distinct_needed):
+            poses = with_approaches(lines.take(np.arange(start, min(start + block, len(lines)))), approaches)
+            start += block
+            check = check_jaw_grasps(mesh, poses, gripper, checker, contacts_per_jaw=contacts_per_jaw)
+            considered += len(poses)
+            ok = np.flatnonzero(check.valid)
+            if not len(ok):
+                continue
+            c = check.contacts
+            batch = solvers.make_grasp(c.positions[ok], c.normals[ok], friction=friction, model="hard",
+                                       center=center, torque_scale=torque_scale)
+            eps = np.atleast_1d(solvers.epsilon_l1(batch, cone_edges))
+            ok, eps = ok[eps > 0], eps[eps > 0]  # closed at the nominal pose
+            picked.append(poses.take(ok))
+            found.append(check.take(ok))
+            eps_parts.append(eps)
+            total += len(ok)
+            contacts = np.concatenate([kept_contacts, check.patches.centroid[ok]])
+            approach = np.concatenate([kept_approach, poses.approach[ok]])
+            order = np.r_[np.arange(len(kept_contacts)), len(kept_contacts) + best_first("epsilon_l1", eps)]
+            keep = distinct_first(order, contacts, approach, separation, limit=distinct_needed)
+            kept_contacts, kept_approach = contacts[keep], approach[keep]
 
     def robust_stats(order):
         return robust_jaw_quality(mesh, grasps.take(order), gripper, friction, center, torque_scale, robust,
                                   cone_edges, seed, checker, contacts_per_jaw=contacts_per_jaw)
 
-    if needs_task(metric):  # rank by the task metric, then the robust statistics of those chosen
+    rq = task_value = None
+    while True:
+        collect()
+        if total == 0:  # every pose of every line is invalid or not closed
+            return _empty_jaw(mesh, metric, friction, gripper, contacts_per_jaw, considered)
+        grasps = JawGrasps(*(np.concatenate([getattr(g, f) for g in picked])
+                             for f in ("center", "axis", "opening", "approach")))
+        patches = concatenate([f.patches for f in found])
+        positions = np.concatenate([f.contacts.positions for f in found])
+        normals = np.concatenate([f.contacts.normals for f in found])
+        eps = np.concatenate(eps_parts)
+        by_eps = best_first("epsilon_l1", eps)
+        order = distinct_first(by_eps, patches.centroid, grasps.approach, separation, limit=distinct_needed)
+        if not by_task:
+            break
+        # the best poses by epsilon_l1 and enough distinct ones, ranked by the task metric
+        order = np.concatenate([by_eps[:wanted], order])
+        order = order[np.sort(np.unique(order, return_index=True)[1])]
         t, contour = task_inputs(mesh, [metric], task, gripper, np.repeat([0, 1], contacts_per_jaw),
                                  patches.settle[order])
         ev = contact_evaluation(mesh, positions[order], normals[order], [metric], center, torque_scale,
                                 friction, "hard", constant_torsion(0.0), None, cone_edges, seed, task=t,
                                 contour=contour)
         values = np.asarray(ev.value(metric), float)
-        final = best_first(metric, values)[:count]
+        final = distinct_first(best_first(metric, values), patches.centroid[order], grasps.approach[order],
+                               separation, limit=count)
+        if len(final) >= count or start >= len(lines):
+            break
+        distinct_needed *= 2  # the task metric's choice suppressed too many: look further
+    if by_task:
         task_value, order = values[final], order[final]
         if robust is not None:
             rq = robust_stats(order)
@@ -216,7 +245,8 @@ def synthesize_point_contacts(mesh: trimesh.Trimesh, center, torque_scale: float
                               robust: Perturbation | None = None, cone_edges: int = DEFAULTS.cone_edges,
                               seed: int = 0, candidates: int = 128, surface_points: int = 2000,
                               iterations: int = 20, neighbours: int = 12,
-                              metric: str = "epsilon_l1") -> ContactSynthesis:
+                              metric: str = "epsilon_l1",
+                              separation: Separation = Separation()) -> ContactSynthesis:
     """``count`` distinct k-contact sets (3 <= k <= 6) maximising epsilon_l1.
 
     1. ``surface_points`` points spread evenly over the surface, with inward normals.
@@ -224,8 +254,8 @@ def synthesize_point_contacts(mesh: trimesh.Trimesh, center, torque_scale: float
     3. Local search on the surface: each round, every set proposes moving one contact
        to one of its ``neighbours`` nearest surface points; all proposals are scored in
        one batch, and the improvements are kept.
-    4. The best ``count`` distinct sets (no two with the same contact points) are
-       kept, with robust statistics when ``robust`` is given, and returned best first
+    4. The best ``count`` distinct sets (:mod:`meshes.distinct`: no two whose contacts
+       all lie within ``separation.distance`` of each other's) are kept, with robust statistics when ``robust`` is given, and returned best first
        by ``metric`` (robust ones need ``robust``).
     """
     if not (isinstance(k, int) and 3 <= k <= 6):
@@ -259,16 +289,8 @@ def synthesize_point_contacts(mesh: trimesh.Trimesh, center, torque_scale: float
         better = new_value > value
         sets[better], value[better] = proposal[better], new_value[better]
     order = best_first("epsilon_l1", value)
-    chosen, seen = [], set()
-    for i in order:
-        key = tuple(sorted(sets[i].tolist()))
-        if key in seen or value[i] <= 0:
-            continue
-        seen.add(key)
-        chosen.append(i)
-        if len(chosen) == count:
-            break
-    chosen = np.array(chosen, dtype=int)
+    order = order[value[order] > 0]
+    chosen = distinct_first(order, pts[sets], None, separation, limit=count)
     P, N, eps = pts[sets[chosen]], normals[sets[chosen]], value[chosen]
     rq = None
     if robust is not None and len(chosen):

@@ -13,6 +13,7 @@ from graspq import solvers
 from graspq.meshes.gripper import CollisionChecker, ParallelJawGripper, grasp_frame, quaternion_xyzw
 from graspq.meshes.loading import load_mesh
 from graspq.meshes.parallel_jaw import JawGrasps, sample_antipodal
+from graspq.meshes.distinct import Separation, hausdorff
 from graspq.meshes.patches import jaw_patches
 from graspq.meshes.robust import Perturbation, robust_jaw_quality
 from graspq.meshes.surface import cast_rays
@@ -228,7 +229,7 @@ def test_task_synthesis_tries_the_lines_nearest_the_centre_of_mass_first():
 
     bar = trimesh.creation.box(extents=[0.4, 0.04, 0.04])
     gripper = ParallelJawGripper()
-    r = synthesize_parallel_jaw(bar, [0.0, 0.0, 0.0], 0.2, count=10, robust=None)
+    r = synthesize_parallel_jaw(bar, [0.0, 0.0, 0.0], 0.2, count=10, robust=None, separation=Separation(0.0))
     assert r.metric == DEFAULT_METRIC and len(r.grasps) == 10
     assert np.abs(r.grasps.center[:, 0]).max() < 0.01
     lines = antipodal_lines(bar, gripper, samples=800, best_first=True)
@@ -236,6 +237,28 @@ def test_task_synthesis_tries_the_lines_nearest_the_centre_of_mass_first():
     assert arms.max() > 0.15  # the lines spread over the bar; only the order is the task's
     # a centre of mass elsewhere on the bar moves the grasps with it
     far = synthesize_parallel_jaw(bar, [0.0, 0.0, 0.0], 0.2, count=10, robust=None,
-                                  task=Task(1.0, (0.15, 0.0, 0.0)))
+                                  task=Task(1.0, (0.15, 0.0, 0.0)), separation=Separation(0.0))
     assert np.abs(far.grasps.center[:, 0] - 0.15).max() < 0.01
     assert far.task_values[DEFAULT_METRIC].min() > 0
+
+
+def pairwise_hausdorff(points):
+    return hausdorff(points[:, None], points[None, :])
+
+
+@pytest.mark.parametrize("metric", [DEFAULT_METRIC, "epsilon_l1", "robust_epsilon"])
+def test_synthesis_returns_distinct_grasps_on_a_bar(metric):
+    """Non-maximum suppression: no two returned grasps have both patch centroids within
+    the separation distance (either jaw first), and there are still ``count`` of them."""
+    bar = trimesh.creation.box(extents=[0.4, 0.04, 0.04])
+    for sep in (Separation(), Separation(0.03)):
+        r = synthesize_parallel_jaw(bar, [0.0, 0.0, 0.0], 0.2, count=10, metric=metric, separation=sep,
+                                    robust=QUICK if metric == "robust_epsilon" else None)
+        assert len(r.grasps) == 10
+        d = pairwise_hausdorff(r.patches.centroid)
+        assert d[~np.eye(10, dtype=bool)].min() >= sep.distance
+    # without suppression the same contacts come back from several approaches
+    r = synthesize_parallel_jaw(bar, [0.0, 0.0, 0.0], 0.2, count=10, metric=metric, separation=Separation(0.0),
+                                robust=QUICK if metric == "robust_epsilon" else None)
+    d = pairwise_hausdorff(r.patches.centroid)
+    assert d[~np.eye(10, dtype=bool)].min() < 0.002

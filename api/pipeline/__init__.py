@@ -14,9 +14,9 @@ from .hand import build_fingers, hand_jacobian, rigid_motion
 from .loads import environment_contacts, external_wrenches, motion_states, rigid_body
 from .poses import pose_matrix, pose_rotation, rotation
 from .simulation import decomposition, jaw_poses, protocol, simulation_field
-from .synthesis import framed_poses, grasp_center_poses, gripper, perturbation, rank_candidates, task
+from .synthesis import framed_poses, grasp_center_poses, gripper, perturbation, rank_candidates, separation, task
 
 __all__ = ["GraspInput", "build_fingers", "coincident_pair", "decomposition", "environment_contacts",
            "external_wrenches", "framed_poses", "grasp_center_poses", "grasp_input", "gripper", "hand_jacobian", "jaw_poses", "motion_states",
            "perturbation", "pose_matrix", "pose_rotation", "protocol", "rank_candidates", "request_fields",
-           "rigid_body", "rigid_motion", "rotation", "simulation_field", "task"]
+           "rigid_body", "rigid_motion", "rotation", "separation", "simulation_field", "task"]

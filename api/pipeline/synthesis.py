@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from graspq.errors import InvalidInput
+from graspq.meshes.distinct import Separation
 from graspq.meshes.gripper import ParallelJawGripper
 from graspq.meshes.parallel_jaw import JawGrasps
 from graspq.meshes.mass import rigid_body
@@ -93,3 +94,9 @@ def rank_candidates(req: S.RankRequest, g: ParallelJawGripper | None = None) -> 
     T = grasp_center_poses(T, g or gripper(req.gripper), req.pose_frame)
     return JawGrasps(T[:, :3, 3].copy(), T[:, :3, 0].copy(),
                      np.array([p.opening for p in req.grasps], float), T[:, :3, 2].copy())
+
+
+def separation(spec: S.SeparationSpec) -> Separation:
+    """The non-maximum suppression of the request's ``separation``."""
+    with request_fields("separation", prefix="separation"):
+        return Separation(spec.distance, spec.approach_angle)
