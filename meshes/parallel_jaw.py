@@ -78,7 +78,7 @@ def _ring_basis(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def antipodal_lines(mesh: trimesh.Trimesh, gripper: ParallelJawGripper, friction: float = DEFAULTS.friction,
                     samples: int = 400, cone_rays: int = 4, clearance: float = 0.005,
                     dedup_distance: float = 0.005, dedup_angle: float = np.deg2rad(10),
-                    seed: int = 0, best_first: bool = False) -> JawGrasps:
+                    seed: int = 0, best_first: bool = False, with_alignment: bool = False):
     """Antipodal closing lines: grasps without an approach yet (approach left zero).
 
     1. ``samples`` points spread evenly over the surface (seeded).
@@ -93,6 +93,7 @@ def antipodal_lines(mesh: trimesh.Trimesh, gripper: ParallelJawGripper, friction
 
     ``best_first``: the lines sorted (before deduplication) by how well they lie in
     the friction cones, the smaller of their two cosines to the inward normals first.
+    ``with_alignment``: also return that cosine of each line, ``(lines, alignment)``.
     """
     empty = JawGrasps(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros((0, 3)))
     rng = np.random.default_rng(seed)
@@ -125,14 +126,16 @@ def antipodal_lines(mesh: trimesh.Trimesh, gripper: ParallelJawGripper, friction
     cos_lim = np.cos(half_angle)
     keep = good & (np.einsum("ij,ij->i", u, n1) >= cos_lim) & (np.einsum("ij,ij->i", -u, n2) >= cos_lim)
     if not keep.any():
-        return empty
+        return (empty, np.zeros(0)) if with_alignment else empty
     lines = JawGrasps((p1[keep] + p2[keep]) / 2, u[keep],
                       np.minimum(length[keep] + 2 * clearance, gripper.max_opening),
                       np.zeros((int(keep.sum()), 3)))
+    cos = np.minimum(np.einsum("ij,ij->i", u, n1), np.einsum("ij,ij->i", -u, n2))[keep]
     if best_first:
-        cos = np.minimum(np.einsum("ij,ij->i", u, n1), np.einsum("ij,ij->i", -u, n2))[keep]
-        lines = lines.take(np.argsort(-cos, kind="stable"))
-    return deduplicate(lines, dedup_distance, dedup_angle)
+        by_cos = np.argsort(-cos, kind="stable")
+        lines, cos = lines.take(by_cos), cos[by_cos]
+    kept = distinct_lines(lines, dedup_distance, dedup_angle)
+    return (lines.take(kept), cos[kept]) if with_alignment else lines.take(kept)
 
 
 def lever_arms(lines: JawGrasps, point) -> np.ndarray:
@@ -185,9 +188,14 @@ def deduplicate(grasps: JawGrasps, distance: float, angle: float) -> JawGrasps:
     """Greedy: keep a grasp unless an earlier kept one is within ``distance`` of its
     centre and within ``angle`` of its axis (either sign) and of its approach (grasps
     without an approach, all zero, compare by centre and axis only)."""
+    return grasps.take(distinct_lines(grasps, distance, angle))
+
+
+def distinct_lines(grasps: JawGrasps, distance: float, angle: float) -> np.ndarray:
+    """The indices :func:`deduplicate` keeps, in order."""
     n = len(grasps)
     if n == 0:
-        return grasps
+        return np.zeros(0, dtype=int)
     cos_a = np.cos(angle)
     from scipy.spatial import cKDTree
 
@@ -207,4 +215,4 @@ def deduplicate(grasps: JawGrasps, distance: float, angle: float) -> JawGrasps:
     for a in range(n):  # earlier kept grasps remove their later near-duplicates
         if not dropped[a]:
             dropped[j[start[a]:stop[a]]] = True
-    return grasps.take(np.flatnonzero(~dropped))
+    return np.flatnonzero(~dropped)

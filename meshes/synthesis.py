@@ -37,6 +37,11 @@ TASK_CANDIDATES = 100
 #: 40 % of the time with 200 samples tried best aligned first, 100 % with 800 tried
 #: nearest the centre of mass first).
 TASK_SURFACE_SAMPLES = 800
+#: Closing lines within this angle of both inward normals sit flat on the pads and are
+#: tried first by a task metric: parallel pads on faces tilted to the closing axis turn
+#: the object in the hand until it sits flat (tests/test_sim.py's cube, the cracker
+#: box's edges), moving it from where the planner put it.
+FLAT_TILT = np.deg2rad(10.0)
 
 
 @dataclass
@@ -100,8 +105,9 @@ def synthesize_parallel_jaw(mesh: trimesh.Trimesh, center, torque_scale: float, 
 
     Closing lines come from :func:`meshes.parallel_jaw.antipodal_lines`
     (``surface_samples`` points, by default 4 per requested grasp and at least 200),
-    best aligned with the friction cones first. For a task metric the lines are tried
-    nearest the object's centre of mass first instead (their lever arm,
+    best aligned with the friction cones first. For a task metric the lines within
+    ``FLAT_TILT`` of both normals come first, and each group is tried nearest the
+    object's centre of mass first instead (their lever arm,
     :func:`meshes.parallel_jaw.lever_arms`: the weight's torque about the grasp is what
     the pads' friction must hold, and every line already lies in the friction cones),
     from at least ``TASK_SURFACE_SAMPLES`` points. Block by block in that order, each line
@@ -126,10 +132,11 @@ def synthesize_parallel_jaw(mesh: trimesh.Trimesh, center, torque_scale: float, 
     if preselect is None:  # a task metric is cheap enough to choose among more candidates
         preselect = max(1, min(TASK_PRESELECT, TASK_CANDIDATES // count)) if by_task else 1
     n_samples = surface_samples or (max(TASK_SURFACE_SAMPLES, 8 * count) if by_task else max(200, 4 * count))
-    lines = antipodal_lines(mesh, gripper, friction, samples=n_samples, seed=seed, best_first=True)
-    if by_task and len(lines):
+    lines, alignment = antipodal_lines(mesh, gripper, friction, samples=n_samples, seed=seed, best_first=True,
+                                       with_alignment=True)
+    if by_task and len(lines):  # flat on the pads first, then nearest the centre of mass first
         com = (task or default_task(mesh)).center_of_mass
-        lines = lines.take(np.argsort(lever_arms(lines, com), kind="stable"))
+        lines = lines.take(np.lexsort((lever_arms(lines, com), alignment < np.cos(FLAT_TILT))))
     if len(lines) == 0:
         return _empty_jaw(mesh, metric, friction, gripper, contacts_per_jaw)
     wanted = max(count * preselect, count)

@@ -53,13 +53,19 @@ def test_parallel_jaw_synthesis_on_real_meshes(name):
     size = float(np.linalg.norm(lm.extents))
     P = r.contacts.positions.reshape(-1, 3)
     N = r.contacts.normals.reshape(-1, 3)
-    # each patch's contacts lie in the pad's contact plane, within the pad's compliance of
-    # the surface (they carry the patch's pressure at its lever arms, meshes/patches.py)
-    _, dist, tri = trimesh.proximity.closest_point(mesh, P)
-    assert dist.max() <= ParallelJawGripper().compliance + 1e-6 * size
-    # unit normals pointing into the object (against the outward face normal)
+    # each patch's contacts carry its pressure at its lever arms (meshes/patches.py): they
+    # are centred on the patch's centroid and stay within the pad (a patch in two pieces,
+    # as on a rim, puts them between the pieces, off the surface)
+    gripper = ParallelJawGripper()
+    for j in (0, 1):
+        on_jaw = r.contacts.positions[:, r.contacts.jaw == j]
+        assert np.allclose(on_jaw.mean(axis=1), r.patches.centroid[:, j], atol=1e-9)
+        spread = np.linalg.norm(on_jaw - r.patches.centroid[:, j, None], axis=2)
+        assert spread.max() <= np.hypot(gripper.pad_width, gripper.pad_height) / 2 + 1e-9
+    # unit normals pointing into the object: the way each jaw pushes
     assert np.allclose(np.linalg.norm(N, axis=1), 1.0)
-    assert (np.einsum("ij,ij->i", N, -mesh.face_normals[tri]) > 0.5).all()
+    push = np.where(r.contacts.jaw == 0, 1.0, -1.0)[None, :, None] * r.grasps.axis[:, None]
+    assert (np.einsum("nkj,nkj->nk", r.contacts.normals, push) > 0).all()
     # force closed as the patches' hard contacts, and epsilon as reported
     d = lm.grasp_defaults()
     g = solvers.make_grasp(r.contacts.positions, r.contacts.normals, friction=r.friction, model=r.model, **d)
