@@ -258,6 +258,10 @@ def synthesize(req: S.SynthesizeRequest, meshes: MeshSource) -> dict:
                   "timings_ms": t})
 
 
+def _finite(v) -> float | None:
+    return float(v) if v is not None and np.isfinite(v) else None
+
+
 def rank(req: S.RankRequest, meshes: MeshSource) -> dict:
     t: dict = {}
     t0 = time.perf_counter()
@@ -273,9 +277,11 @@ def rank(req: S.RankRequest, meshes: MeshSource) -> dict:
         r = rank_grasps(lm.mesh, candidates, req.metric, dflt["center"], dflt["torque_scale"],
                         friction=req.friction, model=req.contact_model,
                         torsional_friction=req.torsional_friction, cone_edges=req.cone_edges,
-                        seed=req.seed, gripper=gripper, task=P.task(req, lm), **kw)
+                        seed=req.seed, gripper=gripper, task=P.task(req, lm), also=req.metrics, **kw)
     results = [{"index": int(i), "value": v if np.isfinite(v) else None, "valid": bool(ok)}
                for i, v, ok in zip(r.order, r.value.tolist(), r.valid)]
+    for k, res in enumerate(results if req.metrics else ()):
+        res["metrics"] = {name: _finite(r.also[name][k]) for name in req.metrics}
     if r.patches is not None:
         for k, res in enumerate(results):
             res["reason"] = r.reason[k]

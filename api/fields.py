@@ -45,6 +45,26 @@ class FieldError(NamedTuple):
 
 
 VALUE_ERROR = "Value error, "
+#: the JSON type a strict field wants (api.schemas_json), by pydantic's error type
+_WANTED = {"float_type": "a number", "int_type": "an integer", "bool_type": "true or false"}
+
+
+def _given(v) -> str:
+    """What a JSON value is, for a message.
+
+    >>> [_given(v) for v in (True, "0.5", 8.5, 10 ** 30, None, {})]
+    ['true', "the string '0.5'", '8.5', 'a 31-digit integer', 'null', 'an object']
+    """
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return f"the string {v[:20]!r}"
+    if isinstance(v, (int, float)):
+        text = repr(v)
+        if len(text) <= 20:
+            return text
+        return f"a {len(text)}-digit integer" if isinstance(v, int) else f"{v:.3g}"
+    return {dict: "an object", list: "an array", type(None): "null"}.get(type(v), type(v).__name__)
 
 
 def schema_error(e: dict) -> FieldError:
@@ -64,6 +84,8 @@ def schema_error(e: dict) -> FieldError:
         inner = cause if field == where else cause.at(field)
         return FieldError(inner.field, where, e.get("type", "value_error"), cause.message)
     msg = e.get("msg", "invalid")
+    if e.get("type") in _WANTED and "input" in e:
+        msg = f"must be {_WANTED[e['type']]}, not {_given(e['input'])}"
     if msg.startswith(VALUE_ERROR):
         msg = msg[len(VALUE_ERROR):]
     return FieldError(field, where, e.get("type", "invalid"), msg)

@@ -20,7 +20,7 @@ from pydantic import BaseModel, Field, field_validator, model_validator
 
 from graspq.errors import InvalidInput
 from graspq.limits import DEFAULTS, LIMITS
-from graspq.meshes.metrics import DEFAULT_METRIC, METRICS, names, needs_robust
+from graspq.meshes.metrics import DEFAULT_METRIC, DEFAULT_POINT_METRIC, METRICS, names, needs_robust
 from graspq.meshes.ranking import DEFAULT_DENSITY
 from graspq.solvers.force_programs import OBJECTIVES
 
@@ -35,7 +35,8 @@ DEFAULT_QUALITY_METRICS = tuple(n for n in QUALITY_METRICS if n not in EXPENSIVE
 QualityMetric = Literal[QUALITY_METRICS]  # type: ignore[valid-type]
 SYNTHESIS_QUALITY_METRICS = ("epsilon_l1", "force_closure")
 SynthMetric = Literal[names("synthesis")]  # type: ignore[valid-type]
-RankMetric = Literal[names("rank")]  # type: ignore[valid-type]
+RANK_METRICS = names("rank")
+RankMetric = Literal[RANK_METRICS]  # type: ignore[valid-type]
 
 
 def _about(metric: str) -> str:
@@ -289,8 +290,9 @@ class TorqueLimitModel(BaseModel):
                                         examples=[[0.0, -0.0467, 0.02]])
     utilisation: list[float] | None = Field(None, description="|tau_j| / limit_j of that plan (dimensionless).",
                                             examples=[[0.0, 2.33, 1.0]])
-    binding: list[bool] | None = Field(None, description="Joints at the scaled limit t* limit_j: the ones to strengthen.",
-                                       examples=[[False, True, False]])
+    binding: list[bool] | None = Field(None, description=(
+        "Joints at the scaled limit t* limit_j (utilisation within 0.01 % of t*, the solvers' accuracy): the "
+        "ones to strengthen."), examples=[[False, True, False]])
 
 
 class ForceResultModel(BaseModel):
@@ -522,8 +524,8 @@ class SynthesizeRequest(TaskFields):
     friction: float = Field(DEFAULTS.friction, **LIMITS.bounds("friction"), description="Friction coefficient mu.")
     metric: SynthMetric | None = Field(None, description=(
         f"Ranking metric (robust ones need `robust`). Default: for parallel jaws {DEFAULT_METRIC}, the one "
-        "that predicts simulated success best (bench/validity.py); for point contacts epsilon_l1 (the task "
-        "metrics are for parallel jaws)."))
+        f"that predicts simulated success best (bench/validity.py); for point contacts {DEFAULT_POINT_METRIC} "
+        "(the task metrics are for parallel jaws)."))
     robust: RobustSpec | None = Field(None, description="Monte Carlo perturbation for robust statistics.")
     separation: SeparationSpec = Field(default_factory=SeparationSpec, description=(
         "How different the returned grasps must be: distinct contacts, optionally distinct approaches."))
@@ -546,7 +548,7 @@ class SynthesizeRequest(TaskFields):
         """The metric synthesis ranks by: ``metric``, or the default of the gripper's kind."""
         if self.metric is not None:
             return self.metric
-        return DEFAULT_METRIC if isinstance(self.gripper, ParallelJawSpec) else "epsilon_l1"
+        return DEFAULT_METRIC if isinstance(self.gripper, ParallelJawSpec) else DEFAULT_POINT_METRIC
 
 class Pose(BaseModel):
     matrix: list[list[float]] = Field(description=(
@@ -625,12 +627,24 @@ class RankRequest(TaskFields):
     pose_frame: PoseFrame = Field("grasp_center", description=POSE_FRAME_ABOUT, examples=["grasp_center"])
     metric: RankMetric = Field(DEFAULT_METRIC, description=(
         "The metric to sort by; default the one that predicts simulated success best (bench/validity.py)."))
+    metrics: list[RankMetric] = Field([], max_length=len(RANK_METRICS), description=(
+        "Further metrics to report for every grasp, in each result's `metrics` (names as `metric`, "
+        "robust ones need `robust`; as the batch manifest's `metrics`). The order uses `metric`."),
+        examples=[["epsilon_l1", "delta_l1"]])
     friction: float = Field(DEFAULTS.friction, **LIMITS.bounds("friction"))
     contact_model: Literal["hard", "soft"] = DEFAULTS.contact_model
     torsional_friction: float = Field(DEFAULTS.torsional_friction, ge=0, le=1)
     robust: RobustSpec | None = None
     cone_edges: int = Field(DEFAULTS.cone_edges, **LIMITS.bounds("cone_edges"))
     seed: int = Field(0, **LIMITS.bounds("seed"))
+
+    @model_validator(mode="after")
+    def _robust(self):
+        if self.robust is None:
+            for field, name in [("metric", self.metric), *((f"metrics[{i}]", m) for i, m in enumerate(self.metrics))]:
+                if needs_robust(name):
+                    raise InvalidInput("robust", "required", f"metric {name} needs `robust` ({field})")
+        return self
 
 
 class JawPatch(BaseModel):
@@ -649,6 +663,9 @@ class RankedGrasp(BaseModel):
         "Why a jaw pose is invalid: too_wide (beyond the opening, or the open jaws cut the object), "
         "collision (the gripper at the pose or on its 2 cm approach), no_contact (a pad touches nothing)."))
     patches: list[JawPatch] | None = Field(None, description="Jaw poses: the left and the right pad's patch.")
+    metrics: dict[str, float | None] | None = Field(None, description=(
+        "The request's `metrics` for this grasp, by name (null for invalid grasps)."),
+        examples=[{"epsilon_l1": 0.0133, "delta_l1": 0.087}])
 
 
 class RankResponse(BaseModel):

@@ -10,23 +10,19 @@ from __future__ import annotations
 import math
 from typing import Annotated, Literal, Optional
 
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from graspq.limits import DEFAULTS, LIMITS
 from graspq.meshes.identity import MESH_ID_PATTERN
 
+from .schemas_json import strict_json_numbers
+
 UNIT_TOL = DEFAULTS.unit_tolerance
 
-def _not_bool(v):
-    # pydantic's lax mode reads true as 1.0; a length or a mass given as true is a mistake
-    if isinstance(v, bool):
-        raise ValueError("must be a number, not true or false")
-    return v
-
-
-#: a float (or an optional one) that refuses JSON true/false; the schema is float's
-Number = Annotated[float, BeforeValidator(_not_bool)]
-OptionalNumber = Annotated[Optional[float], BeforeValidator(_not_bool)]
+#: a number (or an optional one); like every number of a :class:`Strict` model it refuses
+#: JSON true/false and strings (:mod:`api.schemas_json`)
+Number = float
+OptionalNumber = Optional[float]
 Vec = list[float]
 MAX_COORD = 1e7  # metres: positions farther from the origin are refused (a sanity bound)
 Coord = Annotated[float, Field(ge=-MAX_COORD, le=MAX_COORD)]
@@ -46,7 +42,14 @@ def unit_vector(v: Vec, name: str) -> Vec:
 
 
 class Strict(BaseModel):
+    """A request model: unknown fields are refused, and numbers and booleans take JSON's
+    types only (:mod:`api.schemas_json`: ``true`` is not 1, ``"0.5"`` is not a number)."""
+
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+    @classmethod
+    def __get_pydantic_core_schema__(cls, source, handler):
+        return strict_json_numbers(handler(source))
 
 
 class Contact(Strict):

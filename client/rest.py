@@ -63,6 +63,15 @@ def _simulation(mesh_id: str, grasps: Sequence[dict], mass: float | None, densit
     return {"mesh_id": mesh_id, "grasps": list(grasps), **{k: v for k, v in given.items() if v is not None}, **fields}
 
 
+def _rank(mesh_id: str, grasps: Sequence[dict], metric: str | None, **fields: Any) -> dict:
+    """A rank body; without ``metric`` the server's default (the one it documents) applies."""
+    return {"mesh_id": mesh_id, "grasps": list(grasps), **({} if metric is None else {"metric": metric}), **fields}
+
+
+def _boxes(gripper: dict | None, opening: float) -> dict:
+    return {"gripper": dict(gripper or {"type": "parallel_jaw"}), "opening": opening}
+
+
 def _mesh_request(source: str | PathLike | bytes, format: str | None, units: str, scale: float):
     if isinstance(source, (bytes, bytearray)):
         data = bytes(source)
@@ -117,6 +126,17 @@ class GraspQClient:
     def delete_mesh(self, mesh_id: str) -> None:
         _check(self._http.delete(f"/v1/meshes/{mesh_id}"))
 
+    def mesh_geometry(self, mesh_id: str) -> dict:
+        """GET /v1/meshes/{mesh_id}/geometry: ``vertices`` (m) and ``faces`` (vertex
+        indices), as loaded and repaired, with the centre of mass, torque scale and bounds."""
+        return _check(self._http.get(f"/v1/meshes/{mesh_id}/geometry")).json()
+
+    def gripper_boxes(self, opening: float, gripper: dict | None = None) -> dict:
+        """POST /v1/grippers/parallel-jaw/boxes: the gripper's collision boxes and pads at
+        ``opening`` (m), and ``hand_from_grasp``; ``gripper`` as in synthesis (default the
+        Franka Emika Hand)."""
+        return self._post("/v1/grippers/parallel-jaw/boxes", _boxes(gripper, opening))
+
     # analysis
     def grasp_map(self, contacts: Sequence[ContactDict], **fields: Any) -> dict:
         return self._post("/v1/grasp-map", _grasp(contacts, **fields))
@@ -150,9 +170,10 @@ class GraspQClient:
     def synthesize(self, mesh_id: str, gripper: dict, **fields: Any) -> dict:
         return self._post("/v1/grasps/synthesize", {"mesh_id": mesh_id, "gripper": gripper, **fields})
 
-    def rank(self, mesh_id: str, grasps: Sequence[dict], metric: str = "epsilon_l1", **fields: Any) -> dict:
-        return self._post("/v1/grasps/rank", {"mesh_id": mesh_id, "grasps": list(grasps),
-                                              "metric": metric, **fields})
+    def rank(self, mesh_id: str, grasps: Sequence[dict], metric: str | None = None, **fields: Any) -> dict:
+        """POST /v1/grasps/rank: contact sets or jaw poses, sorted by ``metric`` (default:
+        the server's); ``metrics``, ``robust``, ``gripper``, ... as keywords."""
+        return self._post("/v1/grasps/rank", _rank(mesh_id, grasps, metric, **fields))
 
     def simulate(self, mesh_id: str, grasps: Sequence[dict], *, mass: float | None = None,
                  density: float | None = None, **fields: Any) -> dict:
@@ -161,9 +182,9 @@ class GraspQClient:
         ``protocol``, ``decomposition`` as keywords. One result per grasp, in order."""
         return self._post("/v1/grasps/simulate", _simulation(mesh_id, grasps, mass, density, **fields))
 
-    def rank_stream(self, mesh_id: str, grasps: Sequence[dict], metric: str = "epsilon_l1",
+    def rank_stream(self, mesh_id: str, grasps: Sequence[dict], metric: str | None = None,
                     **fields: Any) -> Iterator[dict]:
-        body = {"mesh_id": mesh_id, "grasps": list(grasps), "metric": metric, **fields}
+        body = _rank(mesh_id, grasps, metric, **fields)
         with self._http.stream("POST", "/v1/grasps/rank", json=body,
                                headers={"accept": "application/x-ndjson"}) as r:
             if r.status_code >= 400:
@@ -214,6 +235,14 @@ class AsyncGraspQClient:
     async def delete_mesh(self, mesh_id: str) -> None:
         _check(await self._http.delete(f"/v1/meshes/{mesh_id}"))
 
+    async def mesh_geometry(self, mesh_id: str) -> dict:
+        """GET /v1/meshes/{mesh_id}/geometry (see :meth:`GraspQClient.mesh_geometry`)."""
+        return _check(await self._http.get(f"/v1/meshes/{mesh_id}/geometry")).json()
+
+    async def gripper_boxes(self, opening: float, gripper: dict | None = None) -> dict:
+        """POST /v1/grippers/parallel-jaw/boxes (see :meth:`GraspQClient.gripper_boxes`)."""
+        return await self._post("/v1/grippers/parallel-jaw/boxes", _boxes(gripper, opening))
+
     async def grasp_map(self, contacts: Sequence[ContactDict], **fields: Any) -> dict:
         return await self._post("/v1/grasp-map", _grasp(contacts, **fields))
 
@@ -240,10 +269,9 @@ class AsyncGraspQClient:
     async def synthesize(self, mesh_id: str, gripper: dict, **fields: Any) -> dict:
         return await self._post("/v1/grasps/synthesize", {"mesh_id": mesh_id, "gripper": gripper, **fields})
 
-    async def rank(self, mesh_id: str, grasps: Sequence[dict], metric: str = "epsilon_l1",
+    async def rank(self, mesh_id: str, grasps: Sequence[dict], metric: str | None = None,
                    **fields: Any) -> dict:
-        return await self._post("/v1/grasps/rank", {"mesh_id": mesh_id, "grasps": list(grasps),
-                                                    "metric": metric, **fields})
+        return await self._post("/v1/grasps/rank", _rank(mesh_id, grasps, metric, **fields))
 
     async def simulate(self, mesh_id: str, grasps: Sequence[dict], *, mass: float | None = None,
                        density: float | None = None, **fields: Any) -> dict:

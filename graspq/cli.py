@@ -17,6 +17,10 @@ import sys
 
 from graspq import __version__
 
+#: what ``graspq --help`` says (plain text: the module docstring is reStructuredText)
+DESCRIPTION = ("GraspQ on the command line: analyse one grasp, serve the REST API, rank or synthesize "
+               "grasps for a manifest of objects, synthesize grasps on one mesh.")
+
 
 def _report(path: str, indent: int) -> int:
     """``graspq analyze``: the grasp JSON at ``path`` (``-``: stdin), validated as the
@@ -52,11 +56,14 @@ def _report(path: str, indent: int) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="graspq", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="graspq", description=DESCRIPTION)
     parser.add_argument("--version", action="version", version=f"graspq {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("analyze", help="closure, quality and forces of one grasp given as JSON",
-                       description="Grasp JSON as the body of POST /v1/quality (see examples/cube_grasp.json). Prints a JSON report.")
+                       description="Grasp JSON as the body of POST /v1/quality (see examples/cube_grasp.json), "
+                                   "optionally with external_wrenches, objective and max_normal_force as for "
+                                   "POST /v1/forces. Prints a JSON report: every quality measure and, with "
+                                   "external wrenches, under forces what POST /v1/forces answers.")
     p.add_argument("file", nargs="?", default="-", help="grasp JSON file, or - for stdin")
     p.add_argument("--indent", type=int, default=2, help="JSON indentation (0 for one line)")
     s = sub.add_parser("serve", help="run the HTTP service (REST API v1, docs at /docs)",

@@ -341,6 +341,9 @@ METRICS: dict[str, Metric] = {m.name: m for m in [
 #: with the best pooled ROC AUC against simulated success in bench/validity.py (README's
 #: validity table; docs/metrics.md).
 DEFAULT_METRIC = "max_disturbance"
+#: The metric point-contact synthesis ranks by unless told otherwise (the task metrics are
+#: for parallel jaws; point contacts take epsilon_l1 or a robust metric).
+DEFAULT_POINT_METRIC = "epsilon_l1"
 
 
 def names(use: str) -> tuple[str, ...]:

@@ -13,7 +13,7 @@ gets no contacts and no quality: it ranks last, marked ``valid = False`` with it
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import trimesh
@@ -41,7 +41,9 @@ class Ranking:
     order; ``valid`` (N,) in that order; ``positions``/``normals`` (N, k, 3) the
     contacts in that order (NaN for invalid parallel-jaw grasps). Parallel-jaw
     candidates also have, in that order, ``reason`` (N,) (None where valid, see
-    :mod:`meshes.jaw_check`), ``patches`` and ``jaw`` (k,), the jaw of each contact."""
+    :mod:`meshes.jaw_check`), ``patches`` and ``jaw`` (k,), the jaw of each contact.
+    ``also[name]`` (N,), in that order: each further metric asked for (None for invalid
+    candidates)."""
 
     metric: str
     order: np.ndarray
@@ -52,6 +54,7 @@ class Ranking:
     reason: np.ndarray | None = None
     patches: JawPatches | None = None
     jaw: np.ndarray | None = None
+    also: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -83,9 +86,9 @@ def best_first(metric: str, value) -> np.ndarray:
     return np.argsort(-value if m.higher_is_better else value, kind="stable")
 
 
-def _sortable(metric: str):
+def _sortable(metric: str, field: str = "metric"):
     if metric not in SORTABLE:
-        raise InvalidInput("metric", "unknown", f"unknown metric {metric!r}; expected one of {SORTABLE}")
+        raise InvalidInput(field, "unknown", f"unknown metric {metric!r}; expected one of {SORTABLE}")
     return REGISTRY[metric]
 
 
@@ -258,8 +261,9 @@ def rank_grasps(mesh: trimesh.Trimesh, candidates, metric: str, center, torque_s
                 gripper: ParallelJawGripper = ParallelJawGripper(),
                 robust: Perturbation = Perturbation(), cone_edges: int = DEFAULTS.cone_edges,
                 seed: int = 0, contacts_per_jaw: int = DEFAULT_PATCH_CONTACTS,
-                task: Task | None = None) -> Ranking:
-    """Sort ``candidates`` by ``metric``, best first (stable: ties keep input order).
+                task: Task | None = None, also=()) -> Ranking:
+    """Sort ``candidates`` by ``metric``, best first (stable: ties keep input order), and
+    report the metrics ``also`` names for each, from the same evaluation.
 
     Contact sets use ``model``, ``friction`` and ``torsional_friction``; parallel-jaw
     grasps are checked and use their patches' hard contacts (``contacts_per_jaw`` each)
@@ -267,13 +271,21 @@ def rank_grasps(mesh: trimesh.Trimesh, candidates, metric: str, center, torque_s
     :func:`candidate_task`) is what the task metrics need.
     """
     spec = _sortable(metric)
+    for name in also:
+        _sortable(name, "metrics")
     c = _candidates(mesh, candidates, gripper, model, torsional_friction, friction, center, torque_scale,
                     cone_edges, seed, contacts_per_jaw)
     value = np.full(len(c.positions), spec.invalid)
-    ev = _evaluation(mesh, c, [metric], center, torque_scale, friction, robust, cone_edges, seed, task, gripper)
+    ok = np.flatnonzero(c.valid)
+    ev = _evaluation(mesh, c, list(dict.fromkeys([metric, *also])), center, torque_scale, friction, robust,
+                     cone_edges, seed, task, gripper)
+    extra = {name: np.full(len(c.positions), None, object) for name in also}
     if ev is not None:
-        value[np.flatnonzero(c.valid)] = ev.value(metric)
+        value[ok] = ev.value(metric)
+        for name, v in extra.items():
+            v[ok] = list(ev.value(name))
     order = best_first(metric, value)
     return Ranking(metric, order, value[order], c.valid[order], c.positions[order], c.normals[order],
                    None if c.reason is None else c.reason[order],
-                   None if c.patches is None else c.patches.take(order), c.jaw)
+                   None if c.patches is None else c.patches.take(order), c.jaw,
+                   {name: v[order] for name, v in extra.items()})

@@ -20,7 +20,7 @@ from graspq.limits import DEFAULTS
 from .distinct import Separation, distinct_first
 from .gripper import CollisionChecker, ParallelJawGripper
 from .jaw_check import JawCheck, check_jaw_grasps
-from .metrics import DEFAULT_METRIC, Evaluation, Task, names, needs_robust, needs_task
+from .metrics import DEFAULT_METRIC, DEFAULT_POINT_METRIC, Evaluation, Task, names, needs_robust, needs_task
 from .parallel_jaw import JawGrasps, antipodal_lines, lever_arms, with_approaches
 from .patches import DEFAULT_PATCH_CONTACTS, JawPatches, PatchContacts, concatenate
 from .ranking import best_first, constant_torsion, contact_evaluation, default_task, task_inputs
@@ -245,7 +245,7 @@ def synthesize_point_contacts(mesh: trimesh.Trimesh, center, torque_scale: float
                               robust: Perturbation | None = None, cone_edges: int = DEFAULTS.cone_edges,
                               seed: int = 0, candidates: int = 128, surface_points: int = 2000,
                               iterations: int = 20, neighbours: int = 12,
-                              metric: str = "epsilon_l1",
+                              metric: str = DEFAULT_POINT_METRIC,
                               separation: Separation = Separation()) -> ContactSynthesis:
     """``count`` distinct k-contact sets (3 <= k <= 6) maximising epsilon_l1.
 

@@ -1,4 +1,4 @@
-"""Errors as application/problem+json (RFC 9457) and strict JSON parsing.
+"""Errors as application/problem+json (RFC 9457) and strict request input.
 
 Every problem has ``type``, ``title``, ``status``, ``detail`` and an ``errors`` list,
 one entry per failing input: ``{"field": "contacts[0].normal", "in": "body",
@@ -6,6 +6,19 @@ one entry per failing input: ``{"field": "contacts[0].normal", "in": "body",
 layer becomes a problem in one place (:func:`graspq_problem`): its status from its
 class, its entry from its field, reason, message and details.
 :class:`ProblemError` is only for what HTTP itself refuses (limits, body, auth, load).
+
+Strict input, in one place for every route (:class:`StrictJSONRoute`):
+
+* **Media type.** An operation with a JSON body takes ``application/json`` (or a
+  ``+json`` type) only: any other body is ``415 unsupported-media-type``.
+* **JSON.** Bodies are parsed by :func:`strict_loads`: NaN, Infinity, numbers that
+  overflow to infinity and integers beyond a 64-bit float's range are refused with
+  ``422``, naming each field where one occurs; bodies that are not UTF-8, or nested too
+  deeply, are ``400``. (The types of the numbers are the schemas' business:
+  :mod:`graspq.api.schemas_json`.)
+* **Query strings.** A parameter the operation does not take is ``422`` naming it, as an
+  unknown body field is; the values of enumerated parameters are case-insensitive
+  (``format=OBJ`` is ``obj``).
 """
 
 from __future__ import annotations
@@ -13,7 +26,10 @@ from __future__ import annotations
 import json
 import logging
 import math
-from typing import Any, Callable
+import sys
+import typing
+from typing import Any, Callable, Iterator
+from urllib.parse import parse_qsl, urlencode
 
 from fastapi import HTTPException, Request
 from fastapi.exceptions import RequestValidationError
@@ -25,6 +41,8 @@ from graspq.api.fields import loc_to_field, schema_error
 from graspq.errors import GraspQError, MeshError, NotFound, Pending, Unavailable
 
 PROBLEM = "application/problem+json"
+#: the media type of JSON bodies (RFC 6839 ``+json`` types are JSON too)
+JSON_MEDIA = "application/json"
 TYPE_BASE = "https://graspq.dev/problems/"
 log = logging.getLogger("graspq.service")
 
@@ -68,11 +86,29 @@ async def send_problem(send, status: int, kind: str, title: str, detail: str, er
     await send({"type": "http.response.body", "body": body})
 
 
-# ----------------------------------------------------------------------- strict JSON
+# ----------------------------------------------------------------------- strict input
 
-class _NonFinite:
+class _Refused:
+    """A number of the body that no field can take (kept as text, to name its field)."""
+
+    reason = ""
+
     def __init__(self, text: str):
         self.text = text
+
+
+class _NonFinite(_Refused):
+    reason = "non_finite"
+    message = "NaN and infinite numbers are not allowed (JSON has none)"
+
+
+class _TooLarge(_Refused):
+    reason = "number_too_large"
+    message = "the number is too large: beyond the range of a 64-bit float (about 1.8e308)"
+
+
+#: integers with more digits than this are beyond a float's range (10**309 > 1.8e308)
+_FLOAT_DIGITS = 309
 
 
 def _parse_float(text: str):
@@ -80,25 +116,42 @@ def _parse_float(text: str):
     return v if math.isfinite(v) else _NonFinite(text)
 
 
-def _find_non_finite(obj, path=()) -> list[tuple]:
-    if isinstance(obj, _NonFinite):
-        return [path]
-    found = []
-    if isinstance(obj, dict):
+def _parse_int(text: str):
+    # checked before int(): converting a huge literal is slow and, past Python's digit
+    # limit, an error that would not name the field
+    if len(text.lstrip("-")) > _FLOAT_DIGITS:
+        return _TooLarge(text)
+    v = int(text)
+    return _TooLarge(text) if abs(v) > sys.float_info.max else v
+
+
+def _refused(obj, path=()) -> Iterator[tuple[tuple, _Refused]]:
+    if isinstance(obj, _Refused):
+        yield path, obj
+    elif isinstance(obj, dict):
         for k, v in obj.items():
-            found += _find_non_finite(v, path + (k,))
+            yield from _refused(v, path + (k,))
     elif isinstance(obj, list):
         for i, v in enumerate(obj):
-            found += _find_non_finite(v, path + (i,))
-    return found
+            yield from _refused(v, path + (i,))
 
 
 def strict_loads(body: bytes) -> Any:
-    """json.loads that rejects NaN, Infinity and numbers that overflow to infinity,
-    naming each field where one occurs (raises ProblemError 422)."""
+    """json.loads that rejects NaN, Infinity, numbers that overflow to infinity and
+    integers beyond a float's range, naming each field where one occurs (raises
+    ProblemError 422; 400 for a body that is not UTF-8 or nested too deeply).
+
+    >>> strict_loads(b'{"friction": 0.5, "seed": 3}')
+    {'friction': 0.5, 'seed': 3}
+    >>> try:
+    ...     strict_loads(b'{"cone_edges": 1' + b'0' * 5000 + b'}')
+    ... except ProblemError as e:
+    ...     print(e.status_code, e.kind, e.errors[0]["field"])
+    422 number-too-large cone_edges
+    """
     try:
-        obj = json.loads(body, parse_constant=_NonFinite, parse_float=_parse_float)
-        bad = _find_non_finite(obj)
+        obj = json.loads(body, parse_constant=_NonFinite, parse_float=_parse_float, parse_int=_parse_int)
+        bad = list(_refused(obj))
     except UnicodeDecodeError as exc:
         raise ProblemError(400, "malformed-json", f"the body is not UTF-8: {exc.reason}",
                            [field_error("body", "malformed_json", "not UTF-8")]) from None
@@ -106,14 +159,37 @@ def strict_loads(body: bytes) -> Any:
         raise ProblemError(400, "malformed-json", "the JSON body is nested too deeply",
                            [field_error("body", "too_deep", "JSON nested too deeply")]) from None
     if bad:
-        errors = []
-        for path in bad[:50]:
-            field, _ = loc_to_field(("body",) + tuple(path))
-            errors.append(field_error(field, "non_finite",
-                                      "NaN and infinite numbers are not allowed (JSON has none)"))
-        raise ProblemError(422, "non-finite-number",
-                           f"{len(bad)} non-finite number(s) in the body", errors)
+        errors = [field_error(loc_to_field(("body",) + path)[0], v.reason, v.message) for path, v in bad[:50]]
+        kinds = {type(v) for _, v in bad}
+        kind = "non-finite-number" if _NonFinite in kinds else "number-too-large"
+        what = "non-finite" if kinds == {_NonFinite} else ("too large" if kinds == {_TooLarge}
+                                                             else "non-finite or too large")
+        raise ProblemError(422, kind, f"{len(bad)} {what} number(s) in the body", errors)
     return obj
+
+
+def is_json_media(content_type: str) -> bool:
+    """Whether a Content-Type names JSON.
+
+    >>> [is_json_media(t) for t in ("application/json; charset=utf-8", "application/problem+json",
+    ...                             "text/plain", "application/xml", "")]
+    [True, True, False, False, False]
+    """
+    media = content_type.split(";", 1)[0].strip().lower()
+    return media == JSON_MEDIA or (media.startswith("application/") and media.endswith("+json"))
+
+
+def check_media_type(content_type: str | None, body: bytes) -> None:
+    """415 for a body that is not declared JSON (no Content-Type with a body, too)."""
+    if content_type is None and not body:
+        return  # no body at all: the schema says what is missing
+    if content_type is not None and is_json_media(content_type):
+        return
+    given = content_type.split(";", 1)[0].strip() if content_type else "none"
+    raise ProblemError(415, "unsupported-media-type",
+                       f"the body must be JSON, sent as {JSON_MEDIA} (Content-Type: {given[:80]})",
+                       [field_error("content-type", "unsupported_media_type",
+                                    f"send the body as {JSON_MEDIA}", "header")])
 
 
 class StrictJSONRequest(Request):
@@ -123,14 +199,67 @@ class StrictJSONRequest(Request):
         return self._json
 
 
+# ------------------------------------------------------------------- query strings
+
+def _choices(annotation) -> tuple[str, ...]:
+    """The string values of a Literal annotation (also inside Optional/Annotated), else ().
+
+    >>> _choices(typing.Optional[typing.Literal["stl", "obj"]])
+    ('stl', 'obj')
+    """
+    if typing.get_origin(annotation) is typing.Literal:
+        return tuple(a for a in typing.get_args(annotation) if isinstance(a, str))
+    return tuple(c for a in typing.get_args(annotation) for c in _choices(a))
+
+
+def _query_fields(dependant) -> Iterator:
+    yield from dependant.query_params
+    for sub in dependant.dependencies:
+        yield from _query_fields(sub)
+
+
+class QueryRules:
+    """The query parameters an operation takes, and its enumerations' canonical values."""
+
+    def __init__(self, dependant):
+        fields = list(_query_fields(dependant))
+        self.names = tuple(f.alias for f in fields)
+        self.canonical = {f.alias: {c.casefold(): c for c in _choices(f.field_info.annotation)} for f in fields}
+        self.canonical = {k: v for k, v in self.canonical.items() if v}
+
+    def check(self, query_string: bytes) -> bytes | None:
+        """The query string with enumerated values in their canonical case (None when
+        unchanged); a ProblemError 422 naming every parameter the operation does not take."""
+        pairs = parse_qsl(query_string.decode("latin-1"), keep_blank_values=True)
+        unknown = list(dict.fromkeys(k for k, _ in pairs if k not in self.names))
+        if unknown:
+            takes = ", ".join(self.names) if self.names else "no query parameters"
+            raise ProblemError(422, "validation-error", f"unknown query parameter(s): {', '.join(unknown)[:200]}",
+                               [field_error(k[:100], "extra_forbidden",
+                                            f"unknown query parameter; this operation takes {takes}", "query")
+                                for k in unknown[:20]])
+        fixed = [(k, self.canonical.get(k, {}).get(v.casefold(), v)) for k, v in pairs]
+        return None if fixed == pairs else urlencode(fixed).encode("latin-1")
+
+
 class StrictJSONRoute(APIRoute):
-    """Routes whose JSON bodies are parsed by :func:`strict_loads`."""
+    """Routes whose input is checked as this module says: JSON bodies only, parsed by
+    :func:`strict_loads`; no unknown query parameters; case-insensitive enumerations."""
 
     def get_route_handler(self) -> Callable:
         handler = super().get_route_handler()
+        query = QueryRules(self.dependant)
+        takes_json = self.body_field is not None
 
         async def strict_handler(request: Request) -> Response:
-            return await handler(StrictJSONRequest(request.scope, request.receive))
+            scope = request.scope
+            fixed = query.check(scope.get("query_string", b""))
+            if fixed is not None:
+                scope = {**scope, "query_string": fixed}
+            strict = StrictJSONRequest(scope, request.receive)
+            if takes_json:
+                check_media_type(strict.headers.get("content-type"), await strict.body())
+            return await handler(strict)
 
         return strict_handler
 

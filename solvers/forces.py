@@ -322,8 +322,8 @@ class TorqueLimitReport:
     whatever the torques (then the result's certificate, if any, explains it), and
     ``"none"`` when t* <= 1 (the limits are not what makes the problem infeasible).
     ``torques`` tau (n_q,) of that lightest plan [N m], ``utilisation`` |tau| / tau_max,
-    ``binding`` the joints at the scaled limit (|tau_j| = t* tau_max,j), ``forces`` its
-    stacked contact forces (n_f,).
+    ``binding`` the joints at the scaled limit (|tau_j| = t* tau_max,j within
+    :data:`BINDING_RTOL`, :func:`binding_joints`), ``forces`` its stacked contact forces (n_f,).
     """
 
     cause: str
@@ -332,6 +332,22 @@ class TorqueLimitReport:
     utilisation: np.ndarray | None
     binding: np.ndarray | None
     forces: np.ndarray | None
+
+
+#: A joint binds when its utilisation is within this fraction of t*: the lightest plan
+#: comes from an interior-point or simplex solve, whose joints that share the limit agree
+#: only to the solver's accuracy (about 1e-6 relative, 1e-5 to 1e-4 when a conic solve
+#: stops at its reduced tolerances), not to the last digit.
+BINDING_RTOL = 1e-4
+
+
+def binding_joints(utilisation, scaling: float, rtol: float = BINDING_RTOL) -> np.ndarray:
+    """The joints at the scaled limit: ``utilisation_j >= (1 - rtol) t*`` (booleans, (n_q,)).
+
+    >>> binding_joints([2.33333698, 2.33334, 2.33334, 1.2], 2.33334).tolist()
+    [True, True, True, False]
+    """
+    return np.asarray(utilisation, float) >= scaling * (1.0 - rtol)
 
 
 def torque_limit_inputs(hand_jacobian, torque_limits, grasp: Grasp, n_f: int):
@@ -376,4 +392,4 @@ def _add_torques(res: ForceResult, problem: ForceProblem, backend: str, time_lim
     tau = Jt @ f
     use = np.abs(tau) / tau_max
     cause = "torque_limits" if t > 1.0 + 1e-7 else "none"
-    res.torque_limit = TorqueLimitReport(cause, t, tau, use, use >= t * (1.0 - 1e-6), f)
+    res.torque_limit = TorqueLimitReport(cause, t, tau, use, binding_joints(use, t), f)

@@ -17,11 +17,11 @@ def test_analyze_example(capsys):
     assert report["form_closure"]["closed"] is False
     assert 0 < report["epsilon_l1"] <= report["exact_cone_epsilon"]["upper"]
     assert report["torque_scale"] == pytest.approx(0.0866)
-    forces = report["forces"][0]
+    forces = report["forces"]["results"][0]  # what POST /v1/forces answers
     assert forces["status"] == "optimal"
     # two side contacts carry the 9.81 N weight by friction (mu = 0.5): 2 x 9.81 N normal
     assert forces["objective_value"] == pytest.approx(2 * 9.81, rel=1e-6)
-    assert sum(f[2] for f in forces["object_frame"]) == pytest.approx(9.81, rel=1e-6)
+    assert sum(f["object_frame"][2] for f in forces["forces"]) == pytest.approx(9.81, rel=1e-6)
 
 
 # the command line validates with the HTTP schemas: the same field and message as a problem document

@@ -102,7 +102,7 @@ async def get_mesh(mesh_id: str = MeshIdPath, rt: Runtime = Depends(runtime)):
 
 
 @router.get("/{mesh_id}/geometry", response_model=MeshGeometry,
-            summary="A stored mesh's vertices and triangles (metres, as loaded and repaired)")
+            summary="A stored mesh's `vertices` (metres) and `faces` (triangles as vertex indices), as loaded and repaired")
 async def get_geometry(mesh_id: str = MeshIdPath, rt: Runtime = Depends(runtime)):
     if rt.store.record(mesh_id) is None:
         raise _unknown(mesh_id)
