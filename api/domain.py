@@ -269,8 +269,9 @@ def rank(req: S.RankRequest, meshes: MeshSource) -> dict:
     dflt = lm.grasp_defaults()
     gripper = P.gripper(req.gripper)
     candidates = P.rank_candidates(req, gripper)
-    if needs_robust(req.metric) and req.robust is None:
-        raise InvalidInput("robust", "required", f"metric {req.metric} needs robust")
+    robust_needed = next((m for m in [req.metric, *req.metrics] if needs_robust(m)), None)
+    if robust_needed is not None and req.robust is None:  # as the batch manifest says it
+        raise InvalidInput("robust", "required", f"metric {robust_needed} needs `robust`")
     kw = {} if req.robust is None else {"robust": P.perturbation(req.robust)}
     with P.request_fields("grasps", {"friction": "friction", "torsional_friction": "torsional_friction",
                                      "model": "contact_model", "cone_edges": "cone_edges"}):

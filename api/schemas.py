@@ -638,14 +638,6 @@ class RankRequest(TaskFields):
     cone_edges: int = Field(DEFAULTS.cone_edges, **LIMITS.bounds("cone_edges"))
     seed: int = Field(0, **LIMITS.bounds("seed"))
 
-    @model_validator(mode="after")
-    def _robust(self):
-        if self.robust is None:
-            for field, name in [("metric", self.metric), *((f"metrics[{i}]", m) for i, m in enumerate(self.metrics))]:
-                if needs_robust(name):
-                    raise InvalidInput("robust", "required", f"metric {name} needs `robust` ({field})")
-        return self
-
 
 class JawPatch(BaseModel):
     """Where one jaw's pad touches the object (docs/grippers.md, meshes/patches.py)."""
