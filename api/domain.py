@@ -258,6 +258,10 @@ def synthesize(req: S.SynthesizeRequest, meshes: MeshSource) -> dict:
                   "timings_ms": t})
 
 
+def _finite(v) -> float | None:
+    return float(v) if v is not None and np.isfinite(v) else None
+
+
 def rank(req: S.RankRequest, meshes: MeshSource) -> dict:
     t: dict = {}
     t0 = time.perf_counter()
@@ -265,17 +269,20 @@ def rank(req: S.RankRequest, meshes: MeshSource) -> dict:
     dflt = lm.grasp_defaults()
     gripper = P.gripper(req.gripper)
     candidates = P.rank_candidates(req, gripper)
-    if needs_robust(req.metric) and req.robust is None:
-        raise InvalidInput("robust", "required", f"metric {req.metric} needs robust")
+    robust_needed = next((m for m in [req.metric, *req.metrics] if needs_robust(m)), None)
+    if robust_needed is not None and req.robust is None:  # as the batch manifest says it
+        raise InvalidInput("robust", "required", f"metric {robust_needed} needs `robust`")
     kw = {} if req.robust is None else {"robust": P.perturbation(req.robust)}
     with P.request_fields("grasps", {"friction": "friction", "torsional_friction": "torsional_friction",
                                      "model": "contact_model", "cone_edges": "cone_edges"}):
         r = rank_grasps(lm.mesh, candidates, req.metric, dflt["center"], dflt["torque_scale"],
                         friction=req.friction, model=req.contact_model,
                         torsional_friction=req.torsional_friction, cone_edges=req.cone_edges,
-                        seed=req.seed, gripper=gripper, task=P.task(req, lm), **kw)
+                        seed=req.seed, gripper=gripper, task=P.task(req, lm), also=req.metrics, **kw)
     results = [{"index": int(i), "value": v if np.isfinite(v) else None, "valid": bool(ok)}
                for i, v, ok in zip(r.order, r.value.tolist(), r.valid)]
+    for k, res in enumerate(results if req.metrics else ()):
+        res["metrics"] = {name: _finite(r.also[name][k]) for name in req.metrics}
     if r.patches is not None:
         for k, res in enumerate(results):
             res["reason"] = r.reason[k]
