@@ -42,6 +42,7 @@ class FieldError(NamedTuple):
     where: str
     reason: str
     message: str
+    details: dict = {}  # the numbers behind it (a validator's GraspQError details)
 
 
 VALUE_ERROR = "Value error, "
@@ -56,13 +57,13 @@ def schema_error(e: dict) -> FieldError:
     >>> err = InvalidInput("max_normal_force", "required", "required with max_margin")
     >>> schema_error({"loc": ("body",), "type": "value_error", "msg": "Value error, ...",
     ...               "ctx": {"error": err}})
-    FieldError(field='max_normal_force', where='body', reason='value_error', message='required with max_margin')
+    FieldError(field='max_normal_force', where='body', reason='value_error', message='required with max_margin', details={})
     """
     field, where = loc_to_field(e.get("loc", ()))
     cause = (e.get("ctx") or {}).get("error")
     if isinstance(cause, GraspQError):
         inner = cause if field == where else cause.at(field)
-        return FieldError(inner.field, where, e.get("type", "value_error"), cause.message)
+        return FieldError(inner.field, where, e.get("type", "value_error"), cause.message, cause.details)
     msg = e.get("msg", "invalid")
     if msg.startswith(VALUE_ERROR):
         msg = msg[len(VALUE_ERROR):]

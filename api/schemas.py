@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from typing import Annotated, Literal, Union
 
-from pydantic import BaseModel, Field, field_validator, model_validator
+from pydantic import BaseModel, Field, WrapValidator, field_validator, model_validator
 
 from graspq.errors import InvalidInput
 from graspq.limits import DEFAULTS, LIMITS
@@ -495,7 +495,19 @@ class PointContactsSpec(Strict):
     torsional_friction: float = Field(DEFAULTS.torsional_friction, ge=0, le=1, description="gamma for soft contacts, m.")
 
 
-Gripper = Annotated[Union[ParallelJawSpec, PointContactsSpec], Field(discriminator="type")]
+GRIPPERS = {"parallel_jaw": ParallelJawSpec, "point_contacts": PointContactsSpec}
+
+
+def _gripper_kind(value, handler):
+    # a known `type` is validated as its model directly, so that errors name gripper.<field>
+    # (a tagged union would put the tag in the path: gripper.parallel_jaw.grip_force)
+    if isinstance(value, dict) and isinstance(value.get("type"), str) and value["type"] in GRIPPERS:
+        return GRIPPERS[value["type"]].model_validate(value)
+    return handler(value)
+
+
+Gripper = Annotated[Union[ParallelJawSpec, PointContactsSpec], Field(discriminator="type"),
+                    WrapValidator(_gripper_kind)]
 
 
 class SynthesizeRequest(TaskFields):
@@ -533,7 +545,21 @@ class SynthesizeRequest(TaskFields):
             return self.metric
         return DEFAULT_METRIC if isinstance(self.gripper, ParallelJawSpec) else "epsilon_l1"
 
+#: what a jaw pose is, in every request and response that has one
+POSE_ABOUT = (
+    "A parallel-jaw pose, the same object in every request and response: `matrix` (the 4x4 transform "
+    "from the pose frame to the object frame, m) or `position` (its origin, m) with `quaternion_xyzw` "
+    "(a unit quaternion, x, y, z, w) or a 3x3 rotation `matrix`; `opening` (m). Give either form or both: "
+    "a synthesised grasp's `pose` has every field and is taken back as is. When both are given they "
+    f"must agree: position with the matrix's translation within {DEFAULTS.pose_position_tolerance:g} m, "
+    f"the quaternion with the matrix's rotation within {DEFAULTS.pose_angle_tolerance:g} rad. A quaternion "
+    f"of length 1 within {DEFAULTS.unit_tolerance:g} is normalised, a rotation matrix within "
+    f"{DEFAULTS.unit_tolerance:g} of orthonormal (its singular values) is replaced by the nearest rotation; "
+    "beyond, 422 naming the field.")
+
+
 class Pose(BaseModel):
+    __doc__ = POSE_ABOUT
     matrix: list[list[float]] = Field(description=(
         "4x4 transform from the pose frame (the request's pose_frame) to the object frame (m)."))
     position: list[float] = Field(description=(
@@ -578,25 +604,47 @@ class RankContacts(Strict):
 
 
 class RankPose(Strict):
-    position: Vec = Field(min_length=3, max_length=3, description=(
-        "The pose frame's origin, m: the grasp centre, or the hand frame's origin with pose_frame hand."))
+    __doc__ = POSE_ABOUT
+    position: Vec | None = Field(None, min_length=3, max_length=3, description=(
+        "The pose frame's origin, m: the grasp centre, or the hand frame's origin with pose_frame hand. "
+        "Default: the translation of a 4x4 `matrix`."))
     quaternion_xyzw: Vec | None = Field(None, min_length=4, max_length=4, description="Unit quaternion (x, y, z, w).")
     matrix: list[Vec] | None = Field(None, min_length=3, max_length=4, description="3x3 rotation or 4x4 transform.")
     opening: float = Field(0.08, gt=0, le=2, description="Jaw opening, m.")
 
     @model_validator(mode="after")
-    def _orientation(self):
-        # both may be given (a synthesised grasp's `pose` has both); they must then agree
+    def _given(self):
+        # which fields make a pose; their values (unit length, agreement) are checked by api.pipeline.poses
         if self.quaternion_xyzw is None and self.matrix is None:
-            raise ValueError("give the orientation: quaternion_xyzw or matrix")
+            raise InvalidInput("matrix", "required", "give the orientation: matrix (a 4x4 transform), or "
+                               "position and quaternion_xyzw")
+        if self.position is None and (self.matrix is None or len(self.matrix) != 4):
+            raise InvalidInput("position", "required", "required unless matrix is a 4x4 transform (its "
+                               "translation is the position)")
         return self
+
+
+def _grasp_kind(value, handler):
+    """A rank request's grasp, validated as the model its keys name (a contact set has
+    ``contacts``; anything else is a jaw pose), so that errors name the public fields
+    (``grasps[0].matrix``) rather than each model the grasp could have been."""
+    if isinstance(value, (RankContacts, RankPose)):
+        return value
+    if not isinstance(value, dict):
+        raise InvalidInput("", "invalid", "must be an object: a contact set {contacts} or a jaw pose "
+                           "{matrix | position + quaternion_xyzw, opening}")
+    return (RankContacts if "contacts" in value else RankPose).model_validate(value)
+
+
+RankGrasp = Annotated[Union[RankContacts, RankPose], WrapValidator(_grasp_kind)]
 
 
 class RankRequest(TaskFields):
     mesh_id: MeshId
-    grasps: list[Union[RankContacts, RankPose]] = Field(min_length=1, description=(
+    grasps: list[RankGrasp] = Field(min_length=1, description=(
         "Up to 10,000 grasps: all contact sets {contacts: [...]} with the same count, or all "
-        "parallel-jaw poses {position, quaternion_xyzw | matrix, opening} (in `pose_frame`)."))
+        "parallel-jaw poses {matrix | position + quaternion_xyzw, opening} (in `pose_frame`; a "
+        "synthesised grasp's `pose` as is)."))
     gripper: ParallelJawSpec | None = Field(None, description=(
         "The parallel-jaw gripper of the poses (as in POST /v1/grasps/synthesize); default "
         "{type: parallel_jaw}, the Franka Emika Hand. Not used for contact sets."),

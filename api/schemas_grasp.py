@@ -12,6 +12,7 @@ from typing import Annotated, Literal, Optional
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, field_validator
 
+from graspq.errors import InvalidInput
 from graspq.limits import DEFAULTS, LIMITS
 from graspq.meshes.identity import MESH_ID_PATTERN
 
@@ -37,12 +38,25 @@ MeshId = Annotated[str, Field(pattern=MESH_ID_PATTERN, description=(
     examples=["3f" * 32])]
 
 
+def unit_length(norm: float, name: str, field: str = "") -> None:
+    """Refuse a length farther than UNIT_TOL from 1: an InvalidInput naming ``field``
+    (relative to the validator's own place), with the length found as data."""
+    if not abs(norm - 1.0) <= UNIT_TOL:
+        raise InvalidInput(field, "not_unit", f"{name} has length {norm:.6g} (off by {abs(norm - 1.0):.3g}); it "
+                           f"must be a unit vector: length 1 within {UNIT_TOL:g}, then it is normalised",
+                           length=norm, tolerance=UNIT_TOL)
+
+
 def unit_vector(v: Vec, name: str) -> Vec:
-    """``v`` when its length is 1 within UNIT_TOL; else a ValueError naming it."""
+    """``v`` normalised when its length is 1 within UNIT_TOL (a direction typed or stored
+    with 3 or 4 digits); else an InvalidInput that says the length found.
+
+    >>> unit_vector([0.5, -0.866, 0.0], "normal")[1]
+    -0.8660190526287391
+    """
     norm = math.sqrt(sum(x * x for x in v))
-    if abs(norm - 1.0) > UNIT_TOL:
-        raise ValueError(f"{name} has length {norm:.6g}; it must be a unit vector (length 1)")
-    return v
+    unit_length(norm, name)
+    return [x / norm for x in v]
 
 
 class Strict(BaseModel):
@@ -58,7 +72,8 @@ class Contact(Strict):
         examples=[[0.05, 0.0, 0.0]])
     normal: Vec = Field(min_length=2, max_length=3, description=(
         "Unit contact normal pointing INTO the object (minus the outward surface normal); "
-        f"its length must be 1 within {UNIT_TOL:g}. Dimensionless."),
+        f"its length must be 1 within {UNIT_TOL:g} (it is then normalised; responses echo the "
+        "normalised vector). Dimensionless."),
         examples=[[-1.0, 0.0, 0.0]])
     friction: float | None = Field(None, **LIMITS.bounds("friction"), description=(
         "Coulomb friction coefficient mu (dimensionless); default: the request's `friction`."),

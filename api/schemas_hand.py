@@ -15,7 +15,7 @@ from pydantic import BaseModel, Field, field_validator, model_validator
 
 from graspq.errors import InvalidInput
 
-from .schemas_grasp import UNIT_TOL, GraspRequest, Strict, Vec, unit_vector
+from .schemas_grasp import UNIT_TOL, GraspRequest, Strict, Vec, unit_length, unit_vector
 
 HAND_LENGTH_MAX = 1e3  # m: bound on joint points and rigid-motion translations
 HAND_VALUE_MAX = 1e6  # bound on joint values (rad, m) and Jacobian entries
@@ -42,7 +42,7 @@ class JointSpec(Strict):
         "revolute (angle in rad about `axis` through `point`) or prismatic (slide in m along `axis`)."),
         examples=["revolute"])
     axis: Vec = Field(min_length=3, max_length=3, description=(
-        f"Unit joint axis in the palm frame (length 1 within {UNIT_TOL:g}). Dimensionless."),
+        f"Unit joint axis in the palm frame (length 1 within {UNIT_TOL:g}, then normalised). Dimensionless."),
         examples=[[0.0, 0.0, 1.0]])
     point: Vec | None = Field(None, min_length=3, max_length=3, description=(
         "A point on a revolute joint's axis, palm frame, metres (required for revolute)."),
@@ -143,7 +143,8 @@ class PrincipalCurvatureSpec(Strict):
         examples=[50.0])
     k2: float = Field(description="Second principal curvature, 1/m (convex positive).", examples=[0.0])
     d1: Vec = Field(description=(
-        "Unit direction (object frame, dimensionless) along which the curvature is k1, in the "
+        f"Unit direction (object frame, dimensionless; length 1 within {UNIT_TOL:g}, then normalised) "
+        "along which the curvature is k1, in the "
         "contact's tangent plane: |d1 . n| <= 0.1 (it is projected onto the plane, so that it "
         "survives snap's new normal). k2 is along d2 = n x d1."), examples=[[0.0, 1.0, 0.0]])
 
@@ -155,8 +156,8 @@ class PrincipalCurvatureSpec(Strict):
         if len(self.d1) != 3:
             raise InvalidInput("d1", "invalid", "must be a 3-vector")
         norm = sum(x * x for x in self.d1) ** 0.5
-        if abs(norm - 1.0) > UNIT_TOL:
-            raise InvalidInput("d1", "invalid", f"has length {norm:.6g}; it must be a unit vector")
+        unit_length(norm, "d1", "d1")
+        self.d1 = [x / norm for x in self.d1]
         return self
 
 

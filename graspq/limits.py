@@ -22,7 +22,12 @@ class Defaults:
     contact_model: str = "hard"
     cone_edges: int = 8              # m of the inscribed pyramid
     solver_time_limit_s: float = 10.0  # each LP/SOCP call; beyond it a result has status time_limit
-    unit_tolerance: float = 1e-6     # |‖n‖ - 1| accepted for a unit vector
+    # |‖n‖ - 1| of a unit vector, a unit quaternion or a rotation's singular values that is
+    # accepted and normalised (a direction typed or stored with 3 or 4 digits); beyond, refused
+    unit_tolerance: float = 1e-3
+    # a pose given twice (matrix and position / quaternion_xyzw) must agree this closely
+    pose_position_tolerance: float = 1e-4  # m, between `position` and the matrix's translation
+    pose_angle_tolerance: float = 2e-3     # rad, between the quaternion's and the matrix's rotation
     rotation_tolerance: float = 1e-6  # |RᵀR - I| accepted for a rotation, absolute part
     rotation_rtol: float = 1e-5      # and relative part, as numpy.allclose(RᵀR, I)
 

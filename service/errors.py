@@ -147,6 +147,8 @@ def _validation_errors(exc: RequestValidationError) -> tuple[int, str, str, list
             continue
         f = schema_error(e)
         errors.append(field_error(f.field, f.reason, f.message, f.where))
+        if f.details:  # a validator's numbers (the length of a vector that is not unit)
+            errors[-1]["details"] = f.details
     if malformed:
         return 400, "malformed-json", malformed, errors
     return 422, "validation-error", "; ".join(f"{x['field']}: {x['message']}" for x in errors[:5]), errors
@@ -241,6 +243,9 @@ PROBLEM_SCHEMA = {
                 "in": {"type": "string", "description": "Where it is: body, query, path, header, method or server."},
                 "reason": {"type": "string", "description": "A stable code, e.g. non_finite, too_many, missing."},
                 "message": {"type": "string", "description": "Human-readable reason."},
+                "details": {"type": "object", "description": (
+                    "The numbers behind it, when there are some: e.g. `length` and `tolerance` of "
+                    "a normal that is not a unit vector.")},
             },
             "required": ["field", "in", "reason", "message"]}},
     },

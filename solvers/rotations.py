@@ -23,7 +23,9 @@ from graspq.limits import DEFAULTS
 def is_rotation(R, tol: float = DEFAULTS.rotation_tolerance,
                 rtol: float = DEFAULTS.rotation_rtol) -> np.ndarray:
     """True where ``R`` (..., 3, 3) is a proper rotation: RᵀR = I within ``numpy.allclose``'s
-    tolerance (|RᵀR - I| <= tol + rtol |I| entrywise) and det R > 0.
+    tolerance (|RᵀR - I| <= tol + rtol |I| entrywise) and det R > 0. This is the math's
+    check of a rotation it is handed; a request's rotations are projected onto SO(3)
+    first (:func:`nearest_rotation`, within ``DEFAULTS.unit_tolerance``).
 
     The relative part admits rotations typed or stored with 6 decimals (their RᵀR is off
     by a few 1e-6 on the diagonal). A reflection (det -1) or a degenerate matrix (det 0)
@@ -40,6 +42,29 @@ def is_rotation(R, tol: float = DEFAULTS.rotation_tolerance,
     Rs = np.where(finite[..., None, None], R, 0.0)
     close = np.abs(np.swapaxes(Rs, -1, -2) @ Rs - np.eye(3)) <= tol + rtol * np.eye(3)
     return finite & close.all(axis=(-2, -1)) & (np.linalg.det(Rs) > 0)
+
+
+def nearest_rotation(M) -> tuple[np.ndarray, np.ndarray]:
+    """The proper rotation nearest ``M`` (..., 3, 3) in the Frobenius norm, U Vᵀ of the
+    SVD M = U Σ Vᵀ, and how far M is from orthonormal: max |σ_i - 1| (..., ), the largest
+    relative error of M's lengths along its principal directions, as |‖n‖ - 1| is a
+    vector's. Inf where det M <= 0 (a reflection or a degenerate matrix has no nearest
+    proper rotation) or where M is not finite.
+
+    >>> R, off = nearest_rotation(np.round(matrix_from_quaternion([0.1, 0.2, 0.3, 0.9]), 3))
+    >>> bool(is_rotation(R)), bool(off < 1e-3)
+    (True, True)
+    >>> float(nearest_rotation(np.diag([1.0, 1.0, -1.0]))[1])
+    inf
+    """
+    M = np.asarray(M, float)
+    finite = np.isfinite(M).all(axis=(-2, -1))
+    Ms = np.where(finite[..., None, None], M, 0.0)
+    U, sigma, Vt = np.linalg.svd(Ms)
+    R = U @ Vt
+    proper = finite & (np.linalg.det(Ms) > 0)
+    off = np.where(proper, np.max(np.abs(sigma - 1.0), axis=-1), np.inf)
+    return np.where(proper[..., None, None], R, Ms), off
 
 
 def quaternion_from_matrix(R) -> np.ndarray:

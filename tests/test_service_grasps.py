@@ -102,7 +102,9 @@ def test_rank_contact_sets_and_poses(http, mustard):
 
     poses = [{"position": g["pose"]["position"], "quaternion_xyzw": g["pose"]["quaternion_xyzw"],
               "opening": g["pose"]["opening"]} for g in synth]
-    poses.append({"position": [5, 5, 5], "matrix": np.eye(4).tolist(), "opening": 0.08})  # touches nothing
+    far = np.eye(4)
+    far[:3, 3] = 5.0  # a 4x4 matrix and a position must agree
+    poses.append({"position": [5, 5, 5], "matrix": far.tolist(), "opening": 0.08})  # touches nothing
     r = http.post("/v1/grasps/rank", json={"mesh_id": mustard, "grasps": poses},
                   headers={"accept": "application/x-ndjson"})
     assert r.status_code == 200 and r.headers["content-type"].startswith("application/x-ndjson")

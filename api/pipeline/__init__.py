@@ -10,9 +10,9 @@ from the pydantic model. What only the math can reject is raised as a
 
 from .core_fields import request_fields
 from .grasp import GraspInput, coincident_pair, grasp_input
-from .hand import build_fingers, hand_jacobian, rigid_motion
+from .hand import build_fingers, hand_jacobian
 from .loads import environment_contacts, external_wrenches, motion_states, rigid_body
-from .poses import pose_matrix, pose_rotation, rotation
+from .poses import pose_matrix, pose_rotation, rigid_motion, rotation
 from .simulation import decomposition, jaw_poses, protocol, simulation_field
 from .synthesis import framed_poses, grasp_center_poses, gripper, perturbation, rank_candidates, task
 

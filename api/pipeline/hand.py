@@ -9,25 +9,12 @@ from graspq import solvers
 from graspq.errors import InvalidInput
 from graspq.solvers import hand as H
 from graspq.solvers import kinematics as K
-from graspq.solvers.rotations import is_rotation
 
 from .. import schemas as S
 from .core_fields import request_fields
-from .poses import square
+from .poses import rigid_motion
 
 JACOBIAN_MAX = 1e6  # m/s per unit joint rate: larger entries mean a mis-scaled hand
-
-
-def rigid_motion(rows, field: str) -> np.ndarray:
-    """A 4x4 rigid motion [[R, p], [0, 0, 0, 1]] with R a proper rotation.
-
-    >>> float(rigid_motion([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0.05], [0, 0, 0, 1]], "tip")[2, 3])
-    0.05
-    """
-    g = square(rows, field, (4,), "must be a 4x4 matrix")
-    if not is_rotation(g[:3, :3]) or not np.allclose(g[3], [0, 0, 0, 1], atol=1e-12):
-        raise InvalidInput(field, "not_rigid", "must be a rigid motion [[R, p], [0, 0, 0, 1]] with R a proper rotation")
-    return g
 
 
 def build_fingers(hand: S.HandSpec, where: str = "hand") -> list[H.Finger]:
