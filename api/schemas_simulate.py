@@ -163,10 +163,10 @@ class SimulateRequest(SimulateSettings):
     mesh_id: MeshId
     grasps: list[RankPose] = Field(min_length=1, description=(
         "Parallel-jaw grasp poses, as POST /v1/grasps/rank takes them and as "
-        "POST /v1/grasps/synthesize returns them (each grasp's `pose`, as is): `position` (the grasp "
-        "centre, m, object frame), the orientation as `quaternion_xyzw` or `matrix` (3x3 or 4x4; of a "
-        "4x4 only the rotation is read) or both agreeing (in `pose_frame`: the grasp-centre frame, x the "
-        "closing axis, z the approach, or the hand frame), and `opening` (the jaws' start opening, m; default the gripper's maximum). At most "
+        "POST /v1/grasps/synthesize returns them (each grasp's `pose`, as is): `matrix` (4x4, pose frame "
+        "to object frame, m) or `position` (m, object frame) with `quaternion_xyzw` or a 3x3 `matrix`, "
+        "or both agreeing (in `pose_frame`: the grasp-centre frame, x the closing axis, z the approach, "
+        "or the hand frame), and `opening` (the jaws' start opening, m; default the gripper's maximum). At most "
         "the server's `max_simulate` (200 by default); more: `graspq rank --simulate`."),
         examples=[[{"position": [0.0, 0.0, 0.0], "quaternion_xyzw": [0.0, 0.0, 0.0, 1.0], "opening": 0.06}]])
     pose_frame: PoseFrame = Field("grasp_center", description=POSE_FRAME_ABOUT, examples=["grasp_center"])
