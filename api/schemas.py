@@ -498,11 +498,11 @@ class PointContactsSpec(Strict):
 GRIPPERS = {"parallel_jaw": ParallelJawSpec, "point_contacts": PointContactsSpec}
 
 
-def _gripper_kind(value, handler):
+def _gripper_kind(value, handler, info):
     # a known `type` is validated as its model directly, so that errors name gripper.<field>
     # (a tagged union would put the tag in the path: gripper.parallel_jaw.grip_force)
     if isinstance(value, dict) and isinstance(value.get("type"), str) and value["type"] in GRIPPERS:
-        return GRIPPERS[value["type"]].model_validate(value)
+        return GRIPPERS[value["type"]].model_validate(value, context=info.context)
     return handler(value)
 
 
@@ -544,6 +544,7 @@ class SynthesizeRequest(TaskFields):
         if self.metric is not None:
             return self.metric
         return DEFAULT_METRIC if isinstance(self.gripper, ParallelJawSpec) else "epsilon_l1"
+
 
 #: what a jaw pose is, in every request and response that has one
 POSE_ABOUT = (
@@ -624,7 +625,7 @@ class RankPose(Strict):
         return self
 
 
-def _grasp_kind(value, handler):
+def _grasp_kind(value, handler, info):
     """A rank request's grasp, validated as the model its keys name (a contact set has
     ``contacts``; anything else is a jaw pose), so that errors name the public fields
     (``grasps[0].matrix``) rather than each model the grasp could have been."""
@@ -633,7 +634,7 @@ def _grasp_kind(value, handler):
     if not isinstance(value, dict):
         raise InvalidInput("", "invalid", "must be an object: a contact set {contacts} or a jaw pose "
                            "{matrix | position + quaternion_xyzw, opening}")
-    return (RankContacts if "contacts" in value else RankPose).model_validate(value)
+    return (RankContacts if "contacts" in value else RankPose).model_validate(value, context=info.context)
 
 
 RankGrasp = Annotated[Union[RankContacts, RankPose], WrapValidator(_grasp_kind)]

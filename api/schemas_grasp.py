@@ -42,9 +42,10 @@ def unit_length(norm: float, name: str, field: str = "") -> None:
     """Refuse a length farther than UNIT_TOL from 1: an InvalidInput naming ``field``
     (relative to the validator's own place), with the length found as data."""
     if not abs(norm - 1.0) <= UNIT_TOL:
+        found = {"length": norm} if math.isfinite(norm) else {}  # details are JSON: no infinity
         raise InvalidInput(field, "not_unit", f"{name} has length {norm:.6g} (off by {abs(norm - 1.0):.3g}); it "
                            f"must be a unit vector: length 1 within {UNIT_TOL:g}, then it is normalised",
-                           length=norm, tolerance=UNIT_TOL)
+                           **found, tolerance=UNIT_TOL)
 
 
 def unit_vector(v: Vec, name: str) -> Vec:
@@ -54,7 +55,7 @@ def unit_vector(v: Vec, name: str) -> Vec:
     >>> unit_vector([0.5, -0.866, 0.0], "normal")[1]
     -0.8660190526287391
     """
-    norm = math.sqrt(sum(x * x for x in v))
+    norm = math.hypot(*v)
     unit_length(norm, name)
     return [x / norm for x in v]
 

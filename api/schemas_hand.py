@@ -9,6 +9,7 @@ as ``[v; rho w]``.
 
 from __future__ import annotations
 
+import math
 from typing import Literal
 
 from pydantic import BaseModel, Field, field_validator, model_validator
@@ -155,7 +156,7 @@ class PrincipalCurvatureSpec(Strict):
                 raise InvalidInput(name, "invalid", f"must be at most {CURVATURE_MAX:g} 1/m in absolute value")
         if len(self.d1) != 3:
             raise InvalidInput("d1", "invalid", "must be a 3-vector")
-        norm = sum(x * x for x in self.d1) ** 0.5
+        norm = math.hypot(*self.d1)
         unit_length(norm, "d1", "d1")
         self.d1 = [x / norm for x in self.d1]
         return self

@@ -336,7 +336,7 @@ def test_synthesize_command(tmp_path, capsys):
     ({"mesh": "a.stl", "synthesize": {"gripper": {"type": "parallel_jaw"}}, "friction": 1}, "friction",
      "extra_forbidden"),
     ({"mesh": "a.stl", "grasps": [], "metric": "epsilon_l1"}, "grasps", "too_short"),
-    ({"mesh": "a.stl", "grasps": [{"position": [0, 0, 0]}]}, "grasps[0]", "value_error"),
+    ({"mesh": "a.stl", "grasps": [{"position": [0, 0, 0]}]}, "grasps[0].matrix", "value_error"),  # no orientation
     ({"mesh": "a.stl", "grasps": [{"position": [0, 0, 0], "quaternion_xyzw": [0, 0, 0, 1]}],
       "metric": "robust_lower"}, "robust", "required"),
     ({"mesh": "a.xyz", "synthesize": {"gripper": {"type": "parallel_jaw"}}}, "format", "unknown_format"),

@@ -137,8 +137,8 @@ CASES = [
     Case("position-beyond-the-sanity-bound", "POST", "/v1/quality", 422, "contacts[0].position[0]",
          q({"contacts": [c(0, position=[7e227, 0, 0])] + CUBE[1:], "snap": True, "mesh_id": UNKNOWN})),
     # ---- geometry that the math cannot take
-    Case("nearly-unit-normal", "POST", "/v1/quality", 422, "contacts[0].normal",
-         q({"contacts": [c(0, normal=[-1.001, 0, 0])]})),
+    Case("normal-beyond-the-unit-tolerance", "POST", "/v1/quality", 422, "contacts[0].normal",
+         q({"contacts": [c(0, normal=[-1.002, 0, 0])]})),  # within 1e-3 of unit it is normalised
     Case("tiny-normal", "POST", "/v1/quality", 422, "contacts[1].normal",
          q({"contacts": [CUBE[0], c(1, normal=[1e-300, 0, 0])]})),
     Case("coincident-contacts", "POST", "/v1/quality", 422, "contacts[3]",

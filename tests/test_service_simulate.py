@@ -97,7 +97,7 @@ def test_simulate_bad_inputs(http, meshes):
     base = {"mesh_id": meshes["tennis_ball"], "mass": 0.058, "grasps": [POSE]}
     post = lambda **change: http.post("/v1/grasps/simulate", json={**base, **change})  # noqa: E731
     assert_problem(post(mesh_id="0" * 64), 404, "mesh_id")
-    assert_problem(post(grasps=[{"position": [0, 0, 0], "opening": 0.05}]), 422, "grasps[0]")
+    assert_problem(post(grasps=[{"position": [0, 0, 0], "opening": 0.05}]), 422, "grasps[0].matrix")  # no orientation
     assert_problem(post(grasps=[POSE, {**POSE, "quaternion_xyzw": [0, 0, 0, 2]}]), 422, "grasps[1].quaternion_xyzw")
     assert_problem(post(grasps=[{**POSE, "matrix": [[0, -1, 0], [1, 0, 0], [0, 0, 1]]}]), 422, "grasps[0].matrix")
     assert_problem(post(grasps=[{**POSE, "opening": 0.5}]), 422, "grasps[0].opening")

@@ -14,7 +14,7 @@ import numpy as np
 
 from graspq.errors import InvalidInput
 from graspq.limits import DEFAULTS
-from graspq.solvers.rotations import matrix_from_quaternion, nearest_rotation, quaternion_norm, rotation_angle
+from graspq.solvers.rotations import matrix_from_quaternion, nearest_rotation, rotation_angle
 
 from .. import schemas as S
 
@@ -41,7 +41,7 @@ def rotation(rows, field: str) -> np.ndarray:
     graspq.errors.InvalidInput: motion.rotation: must be a proper rotation (R^T R = I, det R = 1); a reflection or a degenerate matrix is none
     """
     R, off = nearest_rotation(square(rows, field, (3, 4), "must be 3x3 or 4x4")[:3, :3])
-    if np.isinf(off):
+    if not np.isfinite(off):
         raise InvalidInput(field, "not_rotation", "must be a proper rotation (R^T R = I, det R = 1); a "
                            "reflection or a degenerate matrix is none")
     if not off <= TOL:
@@ -67,10 +67,11 @@ def rigid_motion(rows, field: str) -> np.ndarray:
 
 def quaternion_rotation(q, field: str) -> np.ndarray:
     """The rotation (3, 3) of a quaternion (x, y, z, w) of length 1 within TOL (normalised)."""
-    n = float(quaternion_norm(q))
+    n = float(np.hypot.reduce(np.asarray(q, float)))
     if not abs(n - 1.0) <= TOL:
+        found = {"length": n} if np.isfinite(n) else {}  # details are JSON: no infinity
         raise InvalidInput(field, "not_unit", f"has length {n:.6g} (off by {abs(n - 1.0):.3g}); must be a unit "
-                           f"quaternion: length 1 within {TOL:g}, then it is normalised", length=n, tolerance=TOL)
+                           f"quaternion: length 1 within {TOL:g}, then it is normalised", **found, tolerance=TOL)
     return matrix_from_quaternion(q)
 
 
