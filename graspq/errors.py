@@ -65,10 +65,12 @@ class InvalidInput(GraspQError, ValueError):
 
 
 class MeshError(InvalidInput):
-    """A mesh that cannot be loaded or used (422; ``too_many_faces`` is 413 and
-    ``unsupported_format`` 415: ``status`` below)."""
+    """A mesh that cannot be loaded or used (422; over a budget, ``too_many_faces``,
+    ``too_many_vertices`` and ``too_large``, is 413 and ``unsupported_format`` 415:
+    ``status`` below)."""
 
-    _STATUS = {"too_many_faces": 413, "unsupported_format": 415}
+    _STATUS = {"too_many_faces": 413, "too_many_vertices": 413, "too_large": 413,
+               "unsupported_format": 415}
 
     @property
     def status(self) -> int:  # type: ignore[override]

@@ -6,6 +6,8 @@ Change a number here and every layer, the OpenAPI document and the docs follow.
 
 >>> DEFAULTS.cone_edges, LIMITS.cone_edges
 (8, (3, 64))
+>>> MESH_LIMITS.faces, MESH_LIMITS.vertices
+(500000, 1500000)
 """
 
 from __future__ import annotations
@@ -46,5 +48,22 @@ class Limits:
         return {"ge": low, "le": high}
 
 
+@dataclass(frozen=True)
+class MeshLimits:
+    """The budget of one mesh, checked before it is parsed (the loader's defaults and the
+    service's ``GRASPQ_MAX_FACES``, ``GRASPQ_MAX_VERTICES``, ``GRASPQ_MAX_MESH_BYTES``).
+
+    The counts a file declares (headers, or its ``v``/``f`` lines and facets, counted
+    without parsing) are checked first, the exact counts again after parsing. The vertex
+    budget allows a triangle soup (three vertices per triangle) at the face budget; the
+    byte budget bounds the text a parser scans.
+    """
+
+    faces: int = 500_000
+    vertices: int = 1_500_000
+    bytes: int = 64 * 1024 * 1024
+
+
 DEFAULTS = Defaults()
 LIMITS = Limits()
+MESH_LIMITS = MeshLimits()

@@ -9,10 +9,13 @@ Steps, in order (each repair is reported, with its counts, even when it changed 
 
 1. **Options and format.** ``units`` is one of m, cm, mm, in; ``scale`` multiplies on top.
    The format is declared (required for bytes) or taken from the path's extension.
-2. **Cheap face count.** Before parsing, the face count declared by the data (binary STL
-   header, ASCII STL facets, OBJ ``f`` lines, PLY and OFF headers, glTF accessors) is
-   checked against ``max_faces``; after parsing the exact triangle count is checked again,
-   before any repair.
+2. **Budget, before parsing.** The size in bytes is checked against ``max_bytes`` (for a
+   path, before the file is read). The face and vertex counts the data declares (binary
+   STL header, ASCII STL facets, OBJ ``f`` and ``v`` lines, PLY and OFF headers, glTF
+   accessors), found by scanning bytes without building arrays, are checked against
+   ``max_faces`` and ``max_vertices``; data that declares no face at all is refused as
+   empty at once. After parsing the exact counts are checked again, before any repair.
+   The defaults are :data:`graspq.limits.MESH_LIMITS`.
 3. **Parse.** Multi-body scenes (glTF nodes, OBJ groups) are flattened with their transforms
    into one mesh; materials and textures are not loaded, only geometry. Parsing never
    pickles or evaluates anything, and bytes are parsed without any file resolver, so data
@@ -60,7 +63,7 @@ Steps, in order (each repair is reported, with its counts, even when it changed 
 Errors are :class:`MeshError` (graspq.errors; an InvalidInput, so also a ``ValueError``) with
 ``field`` (``data``, ``path``, ``format``, ``units``, ``scale``, ``max_faces``, ...), ``reason``
 (``unreadable``, ``empty``, ``non_finite``, ``zero_volume``, ``too_many_faces``,
-``unsupported_format``, ``missing_dependency``, ``not_found``, ``invalid``), a message and
+``too_many_vertices``, ``too_large``, ``unsupported_format``, ``missing_dependency``, ``not_found``, ``invalid``), a message and
 the numbers behind it as ``details``; ``str(error)`` is ``"field: message"``.
 """
 
@@ -81,17 +84,19 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import breadth_first_order, connected_components
 
 from graspq.errors import MeshError
+from graspq.limits import MESH_LIMITS
 
 __all__ = [
     "DEFAULT_MAX_FACES", "DEGENERATE_RELATIVE", "FLAT_RELATIVE_THICKNESS", "FORMATS",
-    "MERGE_RELATIVE", "UNITS", "LoadedMesh", "MeshError", "degenerate_faces", "load_mesh",
+    "MERGE_RELATIVE", "UNITS", "LoadedMesh", "MeshError", "check_budget", "degenerate_faces",
+    "load_mesh",
 ]
 
 #: Metres per unit.
 UNITS: dict[str, float] = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254}
 #: Supported formats (``stl`` covers ASCII and binary STL).
 FORMATS: tuple[str, ...] = ("stl", "obj", "ply", "off", "glb", "gltf")
-DEFAULT_MAX_FACES = 500_000
+DEFAULT_MAX_FACES = MESH_LIMITS.faces
 #: Vertex merging grid, relative to the bounding-box diagonal.
 MERGE_RELATIVE = 1e-8
 #: Faces with a smallest height at most this times the bounding-box diagonal are degenerate.
@@ -212,6 +217,12 @@ def _check_format(fmt: str | None, path: Path | None) -> str:
     return f
 
 
+def _positive_int(name: str, value) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise MeshError(name, "invalid", f"must be a positive integer, got {value!r}")
+    return int(value)
+
+
 def _check_options(units, scale, max_faces) -> tuple[str, float, int]:
     if not isinstance(units, str) or units.strip().lower() not in UNITS:
         raise MeshError("units", "invalid", f"{units!r} is not a unit; use one of "
@@ -222,63 +233,132 @@ def _check_options(units, scale, max_faces) -> tuple[str, float, int]:
         raise MeshError("scale", "invalid", "must be a number") from None
     if not np.isfinite(s) or s <= 0:
         raise MeshError("scale", "invalid", f"must be a finite positive number, got {scale!r}")
-    if (isinstance(max_faces, bool) or not isinstance(max_faces, (int, np.integer))
-            or max_faces < 1):
-        raise MeshError("max_faces", "invalid", f"must be a positive integer, got {max_faces!r}")
-    return units.strip().lower(), s, int(max_faces)
+    return units.strip().lower(), s, _positive_int("max_faces", max_faces)
 
 
-# ------------------------------------------------------------------ cheap face count
+# ------------------------------------------------------------------ cheap counts
+
+_OBJ_FACE_LINE = re.compile(rb"^[ \t]*f[ \t]", re.M)
 
 
-def _declared_faces(data: bytes, fmt: str) -> int | None:
-    """A face count read cheaply from the data without parsing it (a lower bound on the
-    triangles for polygon formats), or None when it cannot be told."""
+def _lines_starting(data: bytes, keyword: bytes) -> int:
+    """Lines that start with ``keyword`` and a blank (a lower bound: indented lines are not
+    counted), by ``bytes.count``, which scans 60 MB in milliseconds."""
+    return (data.count(b"\n" + keyword + b" ") + data.count(b"\n" + keyword + b"\t")
+            + int(data[:len(keyword) + 1] in (keyword + b" ", keyword + b"\t")))
+
+
+_TEXT = frozenset(range(32, 127)) | frozenset(b"\t\n\r\f\v")
+
+
+def _is_text(head: bytes) -> bool:
+    """Printable ASCII only: not a binary header (whose count field is binary)."""
+    return _TEXT.issuperset(head)
+
+
+def _header_tokens(data: bytes) -> list[str]:
+    head = data[:4096].decode("latin-1")
+    lines = [ln.split("#", 1)[0].strip() for ln in head.splitlines()]
+    return " ".join(ln for ln in lines if ln).split()
+
+
+def _gltf_counts(data: bytes, fmt: str) -> tuple[int | None, int | None]:
+    if fmt == "glb":
+        if data[:4] != b"glTF" or len(data) < 20:
+            return None, None
+        (chunk_len,) = struct.unpack("<I", data[12:16])
+        doc = json.loads(data[20:20 + chunk_len].decode("utf-8"))
+    else:
+        doc = json.loads(data.decode("utf-8"))
+    accessors = doc.get("accessors", [])
+    faces = vertices = 0
+    for mesh in doc.get("meshes", []):
+        for prim in mesh.get("primitives", []):
+            position = prim.get("attributes", {}).get("POSITION")
+            if position is not None:
+                vertices += int(accessors[position].get("count", 0))
+            if prim.get("mode", 4) != 4:
+                continue
+            idx = prim.get("indices", position)
+            if idx is not None:
+                faces += int(accessors[idx].get("count", 0)) // 3
+    return faces, vertices
+
+
+def _declared_counts(data: bytes, fmt: str) -> tuple[int | None, int | None, bool]:
+    """``(faces, vertices, exact)`` read cheaply from the data without parsing it: lower
+    bounds (polygons count once, indented OBJ lines not at all), None when a count cannot
+    be told; ``exact`` when zero faces means the data has none."""
     try:
         if fmt == "stl":
             if len(data) >= 84:
                 (count,) = struct.unpack("<I", data[80:84])
                 if 84 + 50 * count == len(data):
-                    return int(count)
-            return data.count(b"endfacet")
+                    return int(count), 3 * int(count), True
+            facets = data.count(b"endfacet")
+            if facets == 0 and len(data) >= 84 and not _is_text(data[:84]):
+                # a binary header whose count disagrees with the length: the count is
+                # what a reader would try to allocate
+                (count,) = struct.unpack("<I", data[80:84])
+                return int(count), 3 * int(count), False
+            return facets, 3 * facets, False
         if fmt == "obj":
-            return data.count(b"\nf ") + data.count(b"\nf\t") + int(data[:2] in (b"f ", b"f\t"))
+            faces = _lines_starting(data, b"f")
+            exact = faces > 0 or _OBJ_FACE_LINE.search(data) is None
+            return faces, _lines_starting(data, b"v"), exact
         if fmt == "ply":
             end = data.find(b"end_header")
             if end < 0:
-                return None
-            m = re.search(rb"element\s+face\s+(\d+)", data[:end])
-            return int(m.group(1)) if m else None
+                return None, None, False
+            head = data[:end]
+            f = re.search(rb"element\s+face\s+(\d+)", head)
+            v = re.search(rb"element\s+vertex\s+(\d+)", head)
+            return (int(f.group(1)) if f else None), (int(v.group(1)) if v else None), f is not None
         if fmt == "off":
-            head = data[:4096].decode("latin-1")
-            lines = [ln.split("#", 1)[0].strip() for ln in head.splitlines()]
-            tokens = " ".join(ln for ln in lines if ln).split()
+            tokens = _header_tokens(data)
             if tokens and tokens[0].upper().endswith("OFF"):
                 tokens = tokens[1:]
-            return int(tokens[1]) if len(tokens) >= 2 else None
+            if len(tokens) < 2:
+                return None, None, False
+            return int(tokens[1]), int(tokens[0]), True
         if fmt in ("glb", "gltf"):
-            if fmt == "glb":
-                if data[:4] != b"glTF" or len(data) < 20:
-                    return None
-                (chunk_len,) = struct.unpack("<I", data[12:16])
-                doc = json.loads(data[20:20 + chunk_len].decode("utf-8"))
-            else:
-                doc = json.loads(data.decode("utf-8"))
-            accessors = doc.get("accessors", [])
-            total = 0
-            for mesh in doc.get("meshes", []):
-                for prim in mesh.get("primitives", []):
-                    if prim.get("mode", 4) != 4:
-                        continue
-                    idx = prim.get("indices")
-                    if idx is None:
-                        idx = prim.get("attributes", {}).get("POSITION")
-                    if idx is not None:
-                        total += int(accessors[idx].get("count", 0)) // 3
-            return total
+            faces, vertices = _gltf_counts(data, fmt)
+            return faces, vertices, False
     except (ValueError, IndexError, KeyError, TypeError, AttributeError, struct.error):
-        return None
-    return None
+        return None, None, False
+    return None, None, False
+
+
+def check_budget(data: bytes, fmt: str, *, max_faces: int = MESH_LIMITS.faces,
+                 max_vertices: int = MESH_LIMITS.vertices,
+                 max_bytes: int = MESH_LIMITS.bytes) -> None:
+    """Refuse, before parsing, data over the byte, face or vertex budget, or declaring no
+    face (raises :class:`MeshError`); ``fmt`` is one of :data:`FORMATS`. A scan of the
+    bytes, no arrays: tens of milliseconds for 60 MB.
+
+    >>> check_budget(b"v 0 0 0\\nv 1 0 0\\nv 0 1 0\\n", "obj")
+    Traceback (most recent call last):
+    graspq.errors.MeshError: data: the OBJ data contains no triangles
+    """
+    if len(data) > max_bytes:
+        raise _too_large(len(data), max_bytes)
+    faces, vertices, exact = _declared_counts(data, fmt)
+    if faces is not None and faces > max_faces:
+        raise MeshError("data", "too_many_faces",
+                        f"the {fmt.upper()} data declares {faces} faces, more than the limit "
+                        f"of {max_faces}", faces=faces, max_faces=max_faces)
+    if vertices is not None and vertices > max_vertices:
+        raise MeshError("data", "too_many_vertices",
+                        f"the {fmt.upper()} data declares {vertices} vertices, more than the "
+                        f"limit of {max_vertices}", vertices=vertices, max_vertices=max_vertices)
+    if exact and faces == 0:
+        raise MeshError("data", "empty", f"the {fmt.upper()} data contains no triangles",
+                        format=fmt)
+
+
+def _too_large(size: int, max_bytes: int) -> MeshError:
+    return MeshError("data", "too_large", f"the mesh data has {size} bytes, more than the "
+                     f"limit of {max_bytes}", bytes=size, max_bytes=max_bytes)
 
 
 # ------------------------------------------------------------------------------ parse
@@ -559,6 +639,8 @@ def load_mesh(
     units: str = "m",
     scale: float = 1.0,
     max_faces: int = DEFAULT_MAX_FACES,
+    max_vertices: int = MESH_LIMITS.vertices,
+    max_bytes: int = MESH_LIMITS.bytes,
     repair: bool = True,
     fragment_area_fraction: float = 0.01,
     fragment_min_faces: int = 4,
@@ -568,11 +650,14 @@ def load_mesh(
     ``format``: one of :data:`FORMATS`; required for bytes, inferred from the extension
     for a path (a declared format wins). ``units``: the file's unit, one of :data:`UNITS`;
     ``scale``: a further factor, so that coordinates in metres are
-    ``file * UNITS[units] * scale``. ``max_faces``: more triangles than this is an error,
-    found before the expensive steps. ``repair``: run the repairs (see the module
+    ``file * UNITS[units] * scale``. ``max_faces``, ``max_vertices``, ``max_bytes``: the
+    budget (defaults :data:`graspq.limits.MESH_LIMITS`); more is an error, found before
+    parsing from what the data declares and again after it. ``repair``: run the repairs (see the module
     docstring); without them only the checks and measures run. Raises :class:`MeshError`.
     """
     units, scale, max_faces = _check_options(units, scale, max_faces)
+    max_vertices = _positive_int("max_vertices", max_vertices)
+    max_bytes = _positive_int("max_bytes", max_bytes)
     if not (0 <= fragment_area_fraction < 1):
         raise MeshError("fragment_area_fraction", "invalid", "must be in [0, 1)")
     path: Path | None = None
@@ -584,6 +669,9 @@ def load_mesh(
         path = Path(source)
         fmt = _check_format(format, path)
         try:
+            size = path.stat().st_size
+            if size > max_bytes:
+                raise _too_large(size, max_bytes)
             data = path.read_bytes()
         except FileNotFoundError:
             raise MeshError("path", "not_found", f"no such file: {_short(path)}") from None
@@ -598,11 +686,7 @@ def load_mesh(
 
     if len(data) == 0:
         raise MeshError("data", "empty", "the data is empty (0 bytes)", format=fmt)
-    declared = _declared_faces(data, fmt)
-    if declared is not None and declared > max_faces:
-        raise MeshError("data", "too_many_faces",
-                        f"the {fmt.upper()} data declares {declared} faces, more than the limit "
-                        f"of {max_faces}", faces=declared, max_faces=max_faces)
+    check_budget(data, fmt, max_faces=max_faces, max_vertices=max_vertices, max_bytes=max_bytes)
 
     vertices, faces, notes = _parse(data, fmt, resolver)
     if len(faces) == 0:
@@ -612,6 +696,10 @@ def load_mesh(
         raise MeshError("data", "too_many_faces",
                         f"the mesh has {len(faces)} triangles, more than the limit of {max_faces}",
                         faces=int(len(faces)), max_faces=max_faces)
+    if len(vertices) > max_vertices:
+        raise MeshError("data", "too_many_vertices",
+                        f"the mesh has {len(vertices)} vertices, more than the limit of "
+                        f"{max_vertices}", vertices=int(len(vertices)), max_vertices=max_vertices)
     used = np.unique(faces)
     bad = ~np.isfinite(vertices[used]).all(axis=1)
     if bad.any():

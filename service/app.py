@@ -14,6 +14,7 @@ from fastapi.staticfiles import StaticFiles
 
 from .errors import document_problems, install_handlers
 from .middleware import AccessLogMiddleware, BodyLimitMiddleware, ContentEncodingMiddleware, LoadShedMiddleware
+from .parsing import MeshParser
 from .routers import analysis, grasps, hand, meshes, ops, plots, simulate, viewer
 from .runtime import Metrics, Runtime
 from .security import add_security
@@ -67,9 +68,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
-        store = MeshStore(settings.data_dir, settings.max_faces, settings.mesh_cache)
+        store = MeshStore(settings.data_dir, settings.max_faces, settings.mesh_cache,
+                          max_vertices=settings.max_vertices, max_bytes=settings.max_mesh_bytes)
         pool = ThreadPoolExecutor(max_workers=settings.threads, thread_name_prefix="graspq")
-        app.state.runtime = Runtime(settings, store, pool, metrics)
+        parser = MeshParser(settings.parse_workers)
+        app.state.runtime = Runtime(settings, store, pool, metrics, parser)
         log.info("started", extra={"fields": {"data_dir": str(store.root), "threads": settings.threads,
                                               "removed_partial_files": store.removed_partial,
                                               "api_keys": bool(settings.api_keys), "cors": settings.cors_origins,
@@ -78,6 +81,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             yield
         finally:
             pool.shutdown(wait=False, cancel_futures=True)
+            parser.shutdown()
             store.close()
 
     app = FastAPI(title="GraspQ", version="1.0.0", description=DESCRIPTION, lifespan=lifespan,
@@ -112,12 +116,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             "method": scope["method"], "path": scope["path"], "route": "rejected", "status": status,
             "reason": reason, "client": client[0] if client else None}})
 
-    # innermost of the middlewares: logs and counts what the application answered
-    app.add_middleware(AccessLogMiddleware, metrics=metrics, log=access)
     # inside the body limit: gzip/deflate bodies are inflated, at most to the same limit
     app.add_middleware(ContentEncodingMiddleware, limit=settings.max_body_bytes)
     # the body limit runs before anything reads or parses the body
     app.add_middleware(BodyLimitMiddleware, limit=settings.max_body_bytes)
+    # outside the body middlewares: logs and counts every answer, also their refusals (413, 415, 400)
+    app.add_middleware(AccessLogMiddleware, metrics=metrics, log=access)
     # before any body is read: at most max_inflight requests at once, max_queue waiting, else 503
     app.add_middleware(LoadShedMiddleware, max_inflight=settings.max_inflight,
                        max_queue=settings.max_queue, queue_timeout_s=settings.queue_timeout_s,

@@ -1,4 +1,5 @@
-"""Per-application runtime: settings, store, thread pool, metrics; running CPU work off the loop."""
+"""Per-application runtime: settings, store, thread pool, mesh parser processes, metrics; running CPU
+work off the loop."""
 
 from __future__ import annotations
 
@@ -11,7 +12,10 @@ from typing import Any, Callable
 from fastapi import Request
 from prometheus_client import CollectorRegistry, Counter, Gauge, Histogram
 
+from graspq.meshes.loading import LoadedMesh
+
 from .errors import ProblemError, field_error
+from .parsing import MeshParser
 from .settings import Settings
 from .store import MeshStore
 
@@ -44,7 +48,15 @@ class Runtime:
     store: MeshStore
     pool: ThreadPoolExecutor
     metrics: Metrics
+    parser: MeshParser = field(default_factory=lambda: MeshParser(1))
     started: float = field(default_factory=time.time)
+
+    def _time_limit(self) -> ProblemError:
+        self.metrics.timeouts.inc()
+        return ProblemError(503, "time-limit", f"the computation took longer than the "
+                            f"{self.settings.time_limit_s:g} s time limit",
+                            [field_error("body", "time_limit", "reduce the request's size")],
+                            headers={"Retry-After": str(self.settings.retry_after_s)})
 
     async def run(self, fn: Callable[..., Any], *args: Any) -> Any:
         """Run fn(*args) in the thread pool under the time limit (503 past it). What fn
@@ -54,14 +66,23 @@ class Runtime:
         try:
             return await asyncio.wait_for(asyncio.wrap_future(task), self.settings.time_limit_s)
         except asyncio.TimeoutError:
-            self.metrics.timeouts.inc()
             if not task.cancel():  # already running: a thread cannot be stopped, so count it until it ends
                 self.metrics.abandoned.inc()
                 task.add_done_callback(lambda _: self.metrics.abandoned.dec())
-            raise ProblemError(503, "time-limit", f"the computation took longer than the "
-                               f"{self.settings.time_limit_s:g} s time limit",
-                               [field_error("body", "time_limit", "reduce the request's size")],
-                               headers={"Retry-After": str(self.settings.retry_after_s)}) from None
+            raise self._time_limit() from None
+        finally:
+            self.metrics.in_flight.dec()
+
+    async def parse(self, key: str, data: bytes, fmt: str, units: str, scale: float) -> LoadedMesh:
+        """Parse an upload within the store's budget in the parser processes (parsing.py),
+        under the time limit (503 past it; the parse itself is bounded by the budget)."""
+        self.metrics.in_flight.inc()
+        try:
+            return await asyncio.wait_for(
+                self.parser.load(key, data, format=fmt, units=units, scale=scale, **self.store.budget()),
+                self.settings.time_limit_s)
+        except asyncio.TimeoutError:
+            raise self._time_limit() from None
         finally:
             self.metrics.in_flight.dec()
 

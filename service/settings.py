@@ -8,8 +8,7 @@ from pathlib import Path
 from pydantic import Field, SecretStr
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-from graspq.limits import DEFAULTS
-from graspq.meshes.loading import DEFAULT_MAX_FACES
+from graspq.limits import DEFAULTS, MESH_LIMITS
 
 
 def _default_threads() -> int:
@@ -35,7 +34,11 @@ class Settings(BaseSettings):
     max_synthesis: int = Field(500, ge=1, description="grasps per /v1/grasps/synthesize request")
     max_simulate: int = Field(200, ge=1, description="grasps per /v1/grasps/simulate request")
     max_robust_samples: int = Field(200, ge=1, description="robust samples per synthesis")
-    max_faces: int = Field(DEFAULT_MAX_FACES, ge=1, description="triangles per uploaded mesh")
+    max_faces: int = Field(MESH_LIMITS.faces, ge=1, description="triangles per uploaded mesh")
+    max_vertices: int = Field(MESH_LIMITS.vertices, ge=1, description="vertices per uploaded mesh")
+    max_mesh_bytes: int = Field(MESH_LIMITS.bytes, ge=1, description="bytes per uploaded mesh (after inflating)")
+    parse_workers: int = Field(default_factory=lambda: max(1, _default_threads() // 2), ge=1, description=(
+        "processes that parse uploaded meshes (default: half the CPUs); the analysis threads never parse uploads"))
     time_limit_s: float = Field(60.0, gt=0, description="per-request limit on the computation")
     threads: int = Field(default_factory=_default_threads, ge=1,
                          description="threads for CPU-bound work (default: the CPUs available)")

@@ -3,7 +3,9 @@
 A mesh's id is the SHA-256 of its bytes and its load options, so the same upload gets
 the same id. Files are written atomically (temporary file, fsync, ``os.replace``, then
 fsync of the directory) and only then recorded in SQLite, so a crash never leaves a
-half-written mesh visible. Ids are validated as 64 lowercase hex digits before any
+half-written mesh visible. The SQLite insert decides who created a mesh: of concurrent
+uploads of the same content (threads or worker processes) exactly one is told
+``created`` (201), the others find the row already there (200). Ids are validated as 64 lowercase hex digits before any
 path is built from them, so no request can reach outside the data directory.
 
 While a file is written its temporary file holds an exclusive ``flock``; on start-up,
@@ -29,6 +31,7 @@ from collections import OrderedDict
 from pathlib import Path
 
 from graspq.errors import NotFound, Unavailable
+from graspq.limits import MESH_LIMITS
 from graspq.meshes.identity import MESH_ID_PATTERN, mesh_id_for
 from graspq.meshes.loading import LoadedMesh, load_mesh
 
@@ -62,7 +65,8 @@ def valid_mesh_id(mesh_id: str) -> bool:
 
 
 class MeshStore:
-    def __init__(self, data_dir: Path, max_faces: int, cache_size: int = 8):
+    def __init__(self, data_dir: Path, max_faces: int, cache_size: int = 8,
+                 max_vertices: int = MESH_LIMITS.vertices, max_bytes: int = MESH_LIMITS.bytes):
         self.root = Path(data_dir).resolve()
         self.files = self.root / "meshes"
         self.files.mkdir(parents=True, exist_ok=True)
@@ -73,7 +77,7 @@ class MeshStore:
         except OSError:  # a read-only directory still serves its meshes; the simulation then caches nothing
             pass
         self.removed_partial = self._remove_stale_partials()
-        self.max_faces = max_faces
+        self.max_faces, self.max_vertices, self.max_bytes = max_faces, max_vertices, max_bytes
         self._lock = threading.Lock()
         self._db = sqlite3.connect(self.root / "graspq.sqlite3", check_same_thread=False,
                                    isolation_level=None, timeout=30)
@@ -142,26 +146,47 @@ class MeshStore:
                 self._cache.popitem(last=False)
 
     # ------------------------------------------------------------------ API
+    def budget(self) -> dict:
+        """The keyword arguments of ``load_mesh`` that bound a new upload."""
+        return {"max_faces": self.max_faces, "max_vertices": self.max_vertices,
+                "max_bytes": self.max_bytes}
+
+    def _stored_budget(self, rec: dict) -> dict:
+        """A budget that a mesh accepted before still fits (when the limits were lowered
+        since): its faces, three vertices each, its bytes."""
+        faces = max(self.max_faces, rec["faces"])
+        return {"max_faces": faces, "max_vertices": max(self.max_vertices, 3 * faces),
+                "max_bytes": max(self.max_bytes, rec["size_bytes"])}
+
     def put(self, data: bytes, fmt: str, units: str, scale: float = 1.0,
             filename: str | None = None) -> tuple[dict, bool]:
-        """Store a mesh (parsing it first; raises MeshError). Returns (record, created)."""
+        """Store a mesh, parsing it in this thread (raises MeshError). Returns
+        (record, created). The service parses in its own processes, then :meth:`insert`."""
         mesh_id = mesh_id_for(data, fmt, units, scale)
         existing = self.record(mesh_id)
         if existing is not None:
             return existing, False
-        lm = load_mesh(data, format=fmt, units=units, scale=scale, max_faces=self.max_faces)
-        summary = lm.summary()
+        lm = load_mesh(data, format=fmt, units=units, scale=scale, **self.budget())
+        return self.insert(mesh_id, data, lm, filename)
+
+    def insert(self, mesh_id: str, data: bytes, lm: LoadedMesh,
+               filename: str | None = None) -> tuple[dict, bool]:
+        """Record a parsed mesh under ``mesh_id`` (``mesh_id_for`` of its bytes and
+        options). Returns (record, created): ``created`` is True for exactly one of any
+        number of concurrent inserts of the same id, the one whose row SQLite inserted."""
         try:
-            self._write_atomic(self._path(mesh_id, fmt), data)
+            self._write_atomic(self._path(mesh_id, lm.source_format), data)
             with self._lock:
-                self._db.execute(
+                cursor = self._db.execute(
                     "INSERT OR IGNORE INTO meshes VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
-                    (mesh_id, time.time(), filename, fmt, units, float(scale), len(data),
-                     json.dumps(summary)))
+                    (mesh_id, time.time(), filename, lm.source_format, lm.units, float(lm.scale),
+                     len(data), json.dumps(lm.summary())))
+                created = cursor.rowcount == 1
         except (OSError, sqlite3.Error) as exc:
             raise store_error("writing the mesh", exc) from None
-        self._cache_put(mesh_id, lm)
-        return self.record(mesh_id), True
+        if created:
+            self._cache_put(mesh_id, lm)
+        return self.record(mesh_id), created
 
     def _row(self, row) -> dict:
         mesh_id, created, filename, fmt, units, scale, size, summary = row
@@ -204,7 +229,7 @@ class MeshStore:
         except OSError as exc:
             raise store_error("reading the mesh file", exc) from None
         lm = load_mesh(data, format=rec["format"], units=rec["units"], scale=rec["scale"],
-                       max_faces=max(self.max_faces, rec["faces"]))
+                       **self._stored_budget(rec))
         self._cache_put(mesh_id, lm)
         return lm
 

@@ -348,8 +348,12 @@ def _error(source, **kw) -> MeshError:
 @pytest.mark.parametrize("fmt", FORMATS)
 def test_corrupt_bytes(fmt):
     rng = np.random.default_rng(7)
-    err = _error(rng.integers(0, 256, 3000, dtype=np.uint8).tobytes(), format=fmt)
-    assert err.field == "data" and err.reason in ("unreadable", "empty")
+    data = rng.integers(0, 256, 3000, dtype=np.uint8).tobytes()
+    err = _error(data, format=fmt)
+    # any 84 bytes are a binary STL header: its face count is checked before reading
+    declared = int.from_bytes(data[80:84], "little")
+    expected = ("too_many_faces",) if fmt == "stl" and declared > 500_000 else ("unreadable", "empty")
+    assert err.field == "data" and err.reason in expected
     assert fmt.upper() in err.message
 
 

@@ -92,7 +92,7 @@ def test_oversized_body(http, server):
 
 def test_unsupported_format(http):
     data = (MESHES / "trimesh_unit_cube.STL").read_bytes()
-    assert_problem(http.post("/v1/meshes", params={"format": "dwg"}, content=data), 422, "format")
+    assert_problem(http.post("/v1/meshes", params={"format": "dwg"}, content=data), 415, "format")
     assert_problem(http.post("/v1/meshes", content=data), 422, "format")
     r = http.post("/v1/meshes", files={"file": ("part.dwg", data)})
     assert_problem(r, 415, "format")

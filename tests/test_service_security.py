@@ -281,7 +281,7 @@ def test_pickle_uploads_are_refused(plain):
         assert_problem(plain.client.post("/v1/meshes", files=files), 422, "data")
     for fmt in ("pkl", "npz", "npy", "dae", "3mf", "drc", "binvox", "urdf"):  # never accepted at all
         r = plain.client.post("/v1/meshes", params={"format": fmt}, content=PICKLE)
-        assert_problem(r, 422, "format")
+        assert_problem(r, 415, "format")
     assert not Path("/tmp/graspq-pickle-ran").exists()
 
 

@@ -3,7 +3,10 @@ body streaming wrapper, unlike Starlette's ``BaseHTTPMiddleware``).
 
 Each HTTP request gets an ``x-request-id`` (the client's, or a new one) echoed in the
 answer, one structured log line (method, path, route, status, milliseconds, client; never
-headers, so API keys are not logged) and the ``graspq_http_*`` metrics.
+headers, so API keys are not logged) and the ``graspq_http_*`` metrics. It runs outside the
+body middlewares, so their refusals (413 body too large or a gzip bomb, 415 encoding, 400
+corrupt stream) are logged and counted too, with route ``rejected`` and their ``reason``
+(:func:`refuse` marks them).
 """
 
 from __future__ import annotations
@@ -13,6 +16,11 @@ import time
 import uuid
 
 from ..runtime import Metrics
+
+
+def refuse(scope: dict, reason: str) -> None:
+    """Mark a request as refused by a middleware before any route saw it."""
+    scope.setdefault("state", {})["refused"] = reason
 
 
 class AccessLogMiddleware:
@@ -39,10 +47,13 @@ class AccessLogMiddleware:
             await self.app(scope, receive, send_with_id)
         finally:
             dt = time.perf_counter() - t0
-            route = getattr(scope.get("route"), "path", "unmatched")
+            refused = (scope.get("state") or {}).get("refused")
+            route = "rejected" if refused else getattr(scope.get("route"), "path", "unmatched")
             self.metrics.requests.labels(scope["method"], route, str(status)).inc()
             self.metrics.latency.labels(route).observe(dt)
             client = scope.get("client")
-            self.log.info("request", extra={"fields": {
-                "request_id": rid, "method": scope["method"], "path": scope["path"], "route": route,
-                "status": status, "ms": round(dt * 1e3, 3), "client": client[0] if client else None}})
+            fields = {"request_id": rid, "method": scope["method"], "path": scope["path"], "route": route,
+                      "status": status, "ms": round(dt * 1e3, 3), "client": client[0] if client else None}
+            if refused:
+                fields["reason"] = refused
+            self.log.info("request", extra={"fields": fields})

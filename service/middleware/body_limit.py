@@ -4,6 +4,7 @@ or more bytes than the limit, answers ``413`` before anything reads or parses th
 from __future__ import annotations
 
 from ..errors import field_error, send_problem
+from .access_log import refuse
 from .replay import replay_body
 
 
@@ -16,7 +17,8 @@ class BodyLimitMiddleware:
         self.app = app
         self.limit = limit
 
-    async def _reject(self, send) -> None:
+    async def _reject(self, scope, send) -> None:
+        refuse(scope, "body_too_large")
         await send_problem(send, 413, "body-too-large", "Content too large",
                            f"the request body is larger than the limit of {self.limit} bytes",
                            [field_error("body", "too_large", f"more than {self.limit} bytes")],
@@ -32,7 +34,7 @@ class BodyLimitMiddleware:
                 except ValueError:
                     declared = 0
                 if declared > self.limit:
-                    return await self._reject(send)
+                    return await self._reject(scope, send)
         chunks, total = [], 0
         while True:
             message = await receive()
@@ -41,7 +43,7 @@ class BodyLimitMiddleware:
             chunk = message.get("body", b"")
             total += len(chunk)
             if total > self.limit:
-                return await self._reject(send)
+                return await self._reject(scope, send)
             chunks.append(chunk)
             if not message.get("more_body", False):
                 break

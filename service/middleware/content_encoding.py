@@ -9,6 +9,7 @@ from __future__ import annotations
 import zlib
 
 from ..errors import field_error, send_problem
+from .access_log import refuse
 from .replay import replay_body
 
 ENCODINGS = {"gzip": 16 + zlib.MAX_WBITS, "x-gzip": 16 + zlib.MAX_WBITS, "deflate": zlib.MAX_WBITS}
@@ -61,6 +62,7 @@ class ContentEncodingMiddleware:
         if not codings:
             return await self.app(scope, receive, send)
         if len(codings) > 1 or codings[0] not in ENCODINGS:
+            refuse(scope, "unsupported_content_encoding")
             return await send_problem(
                 send, 415, "unsupported-content-encoding", "Unsupported media type",
                 f"Content-Encoding {', '.join(codings)} is not accepted: send identity, gzip or "
@@ -78,17 +80,19 @@ class ContentEncodingMiddleware:
         try:
             body = inflate(b"".join(chunks), codings[0], self.limit)
         except OverflowError:
+            refuse(scope, "inflated_body_too_large")
             return await send_problem(
                 send, 413, "body-too-large", "Content too large",
                 f"the {codings[0]} body inflates to more than the limit of {self.limit} bytes",
                 [field_error("body", "too_large", f"more than {self.limit} bytes once inflated")],
                 limit_bytes=self.limit)
         except ValueError as exc:
+            refuse(scope, "corrupt_content_encoding")
             return await send_problem(
                 send, 400, "corrupt-content-encoding", "Bad request",
                 f"the body is not valid {codings[0]} data: {exc}",
                 [field_error("body", "corrupt_encoding", f"not valid {codings[0]} data")])
         new_headers = [(k, v) for k, v in headers if k not in (b"content-encoding", b"content-length")]
         new_headers.append((b"content-length", str(len(body)).encode()))
-        scope = {**scope, "headers": new_headers}
+        scope["headers"] = new_headers  # in place: the access log outside reads the route set on it
         return await self.app(scope, replay_body(body, receive), send)

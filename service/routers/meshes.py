@@ -2,22 +2,26 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated
 
 from fastapi import APIRouter, Depends, Path, Query, Request, Response
+from pydantic import WithJsonSchema
 
 from graspq.api import domain_viewer
 from ..errors import ProblemError, StrictJSONRoute, field_error
 from ..runtime import Runtime, runtime
 from graspq.api.schemas import MeshPage, MeshSummary
 from graspq.api.schemas_viewer import MeshGeometry
-from graspq.meshes.identity import MESH_ID_PATTERN
+from graspq.meshes.identity import MESH_ID_PATTERN, mesh_id_for
+from graspq.limits import MESH_LIMITS
+from graspq.meshes.loading import UNITS, check_budget
 
 router = APIRouter(prefix="/v1/meshes", tags=["meshes"], route_class=StrictJSONRoute)
 
-Format = Literal["stl", "obj", "ply", "off", "glb"]
-Units = Literal["m", "cm", "mm", "in"]
-_EXT = {"stl": "stl", "obj": "obj", "ply": "ply", "off": "off", "glb": "glb"}
+_FORMATS = ("stl", "obj", "ply", "off", "glb")
+# read as text and checked in the route, case-insensitively: an unsupported format is a
+# 415 (not a 422), as for a file name's extension; the document still lists the values
+Format = Annotated[str, WithJsonSchema({"enum": list(_FORMATS), "type": "string"})]
 MeshIdPath = Path(pattern=MESH_ID_PATTERN, description="64 lowercase hex digits.")
 
 _UPLOAD_DOC = {
@@ -41,11 +45,52 @@ def _summary(rec: dict) -> dict:
     return {k: v for k, v in rec.items() if k in keys}
 
 
+def _unsupported(what: str) -> ProblemError:
+    return ProblemError(415, "unsupported-format", f"unsupported {what}",
+                        [field_error("format", "unsupported_format", "one of " + ", ".join(_FORMATS), "query")])
+
+
+def _format(value: str) -> str:
+    fmt = value.strip().lower().lstrip(".")
+    if fmt not in _FORMATS:
+        raise _unsupported(f"mesh format {value[:40]!r}")
+    return fmt
+
+
+def _units(value: str) -> str:
+    units = value.strip().lower()
+    if units not in UNITS:
+        raise ProblemError(422, "validation-error", f"units: {value[:40]!r} is not a unit",
+                           [field_error("units", "literal_error", "one of " + ", ".join(UNITS), "query")])
+    return units
+
+
+def _identify(rt: Runtime, data: bytes, fmt: str, units: str, scale: float) -> tuple[str, dict | None]:
+    """The upload's id and its record when stored; a new upload is checked against the
+    budget first (a byte scan, no parsing: refusals come at once)."""
+    mesh_id = mesh_id_for(data, fmt, units, scale)
+    existing = rt.store.record(mesh_id)
+    if existing is None:
+        check_budget(data, fmt, **rt.store.budget())
+    return mesh_id, existing
+
+
 @router.post("", status_code=201, response_model=MeshSummary, openapi_extra=_UPLOAD_DOC,
-             summary="Upload a mesh (201 new, 200 already stored)")
+             summary="Upload a mesh (201 new, 200 already stored)",
+             description=f"""The mesh's id is the SHA-256 of its bytes and load options: the first upload of a
+content gets 201, every later one (also a concurrent one) 200 and the same id. `format` and `units`
+are case-insensitive; a format other than {', '.join(_FORMATS)} is 415 `unsupported-format`.
+
+**Budget**, checked before parsing from what the file declares (headers, facets, `v`/`f` lines) and
+again after it: at most `GRASPQ_MAX_FACES` triangles (default {MESH_LIMITS.faces:,}), `GRASPQ_MAX_VERTICES`
+vertices ({MESH_LIMITS.vertices:,}) and `GRASPQ_MAX_MESH_BYTES` bytes ({MESH_LIMITS.bytes // 2**20} MiB), else
+413 `mesh-too-many-faces`, `mesh-too-many-vertices` or `mesh-too-large`; a file that declares no face is
+422 `mesh-empty` at once. Meshes are parsed in separate processes (`GRASPQ_PARSE_WORKERS`), so uploads
+never hold up analysis requests.""")
 async def upload(request: Request, response: Response,
                  format: Format | None = Query(None, description="stl, obj, ply, off or glb; required for a raw body."),
-                 units: Units = Query("m", description="Unit of the file's coordinates."),
+                 units: str = Query("m", description="Unit of the file's coordinates.",
+                                    json_schema_extra={"enum": list(UNITS)}),
                  scale: float = Query(1.0, gt=0, le=1e6, allow_inf_nan=False,
                                       description="Further factor: metres = file * units * scale."),
                  rt: Runtime = Depends(runtime)):
@@ -61,20 +106,23 @@ async def upload(request: Request, response: Response,
         filename = part.filename
         if format is None and filename and "." in filename:
             ext = filename.rsplit(".", 1)[1].lower()
-            if ext not in _EXT:
-                raise ProblemError(415, "unsupported-format", f"unsupported file extension .{ext}",
-                                   [field_error("format", "unsupported_format",
-                                                "one of stl, obj, ply, off, glb", "query")])
+            if ext not in _FORMATS:
+                raise _unsupported(f"file extension .{ext[:40]}")
             format = ext
     else:
         data = await request.body()
     if format is None:
         raise ProblemError(422, "validation-error", "format: required",
                            [field_error("format", "missing", "give format=stl|obj|ply|off|glb", "query")])
+    format, units = _format(format), _units(units)
     if not data:
         raise ProblemError(422, "mesh-empty", "the body is empty",
                            [field_error("data", "empty", "the mesh data is empty")])
-    rec, created = await rt.run(rt.store.put, data, format, units, scale, filename)
+    mesh_id, rec = await rt.run(_identify, rt, data, format, units, scale)
+    created = False
+    if rec is None:
+        lm = await rt.parse(mesh_id, data, format, units, scale)
+        rec, created = await rt.run(rt.store.insert, mesh_id, data, lm, filename)
     if not created:
         response.status_code = 200
     response.headers["Location"] = f"/v1/meshes/{rec['mesh_id']}"

@@ -1,0 +1,60 @@
+"""Parsing uploaded meshes off the event loop and off the analysis threads.
+
+An upload is parsed in a small pool of worker processes (``GRASPQ_PARSE_WORKERS``, one by
+default), never in the threads that answer analysis requests: a parser holds the GIL for
+seconds on a large text mesh, and two of them in the analysis threads stalled every other
+request. Uploads beyond the pool's size wait for a worker without holding a thread, and
+uploads of the same content at the same time share one parse.
+
+The workers are forked from a ``forkserver`` that has imported the loader once, so a
+worker starts in milliseconds and no worker is forked from the threaded server itself.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
+from functools import partial
+
+from graspq.meshes.loading import LoadedMesh, load_mesh
+
+_CONTEXT = multiprocessing.get_context("forkserver")
+_CONTEXT.set_forkserver_preload(["graspq.meshes.loading"])
+
+
+class MeshParser:
+    """``await parser.load(key, data, **load_mesh_options)``: a :class:`LoadedMesh`
+    parsed in one of ``workers`` processes (started on first use)."""
+
+    def __init__(self, workers: int):
+        self.workers = workers
+        self._pool: ProcessPoolExecutor | None = None
+        self._running: dict[str, asyncio.Future] = {}
+
+    def _executor(self) -> ProcessPoolExecutor:
+        if self._pool is None:
+            self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=_CONTEXT)
+        return self._pool
+
+    async def load(self, key: str, data: bytes, **options) -> LoadedMesh:
+        """Parse ``data`` with ``load_mesh(data, **options)`` in a worker process; a call
+        with the ``key`` of a parse in progress waits for that one. Raises what the
+        loader raises (MeshError)."""
+        running = self._running.get(key)
+        if running is None:
+            running = asyncio.ensure_future(self._submit(partial(load_mesh, data, **options)))
+            self._running[key] = running
+            running.add_done_callback(lambda _: self._running.pop(key, None))
+        return await asyncio.shield(running)
+
+    async def _submit(self, job) -> LoadedMesh:
+        # from a thread: the first submit waits for the forkserver to import the loader
+        # (a second or two), which must not block the event loop
+        pool = self._executor()  # made here, in the loop's thread: one pool
+        future = await asyncio.to_thread(pool.submit, job)
+        return await asyncio.wrap_future(future)
+
+    def shutdown(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=False, cancel_futures=True)
