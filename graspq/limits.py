@@ -55,13 +55,14 @@ class MeshLimits:
 
     The counts a file declares (headers, or its ``v``/``f`` lines and facets, counted
     without parsing) are checked first, the exact counts again after parsing. The vertex
-    budget allows a triangle soup (three vertices per triangle) at the face budget; the
-    byte budget bounds the text a parser scans.
+    budget allows a triangle soup (three vertices per triangle) at the face budget, the
+    byte budget an ASCII STL at the face budget (about 260 bytes a facet); it bounds the
+    text a parser scans. Over HTTP the body limit (64 MiB) comes first.
     """
 
     faces: int = 500_000
     vertices: int = 1_500_000
-    bytes: int = 64 * 1024 * 1024
+    bytes: int = 256 * 1024 * 1024
 
 
 DEFAULTS = Defaults()

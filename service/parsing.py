@@ -15,9 +15,12 @@ from __future__ import annotations
 import asyncio
 import multiprocessing
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from functools import partial
 
 from graspq.meshes.loading import LoadedMesh, load_mesh
+
+from .errors import ProblemError, field_error
 
 _CONTEXT = multiprocessing.get_context("forkserver")
 _CONTEXT.set_forkserver_preload(["graspq.meshes.loading"])
@@ -52,8 +55,15 @@ class MeshParser:
         # from a thread: the first submit waits for the forkserver to import the loader
         # (a second or two), which must not block the event loop
         pool = self._executor()  # made here, in the loop's thread: one pool
-        future = await asyncio.to_thread(pool.submit, job)
-        return await asyncio.wrap_future(future)
+        try:
+            future = await asyncio.to_thread(pool.submit, job)
+            return await asyncio.wrap_future(future)
+        except BrokenProcessPool:  # a worker died (killed, out of memory): the next upload gets new ones
+            if self._pool is pool:
+                self._pool = None
+            raise ProblemError(503, "parser-unavailable", "the mesh parser process died; retry",
+                               [field_error("data", "parser_died", "retry the upload", "server")],
+                               headers={"Retry-After": "1"}) from None
 
     def shutdown(self) -> None:
         if self._pool is not None:
