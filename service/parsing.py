@@ -40,24 +40,30 @@ class MeshParser:
             self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=_CONTEXT)
         return self._pool
 
-    async def load(self, key: str, data: bytes, **options) -> LoadedMesh:
+    async def load(self, key: str, data: bytes, time_limit: float | None = None, **options) -> LoadedMesh:
         """Parse ``data`` with ``load_mesh(data, **options)`` in a worker process; a call
-        with the ``key`` of a parse in progress waits for that one. Raises what the
-        loader raises (MeshError)."""
-        running = self._running.get(key)
-        if running is None:
-            running = asyncio.ensure_future(self._submit(partial(load_mesh, data, **options)))
-            self._running[key] = running
-            running.add_done_callback(lambda _: self._running.pop(key, None))
-        return await asyncio.shield(running)
-
-    async def _submit(self, job) -> LoadedMesh:
-        # from a thread: the first submit waits for the forkserver to import the loader
-        # (a second or two), which must not block the event loop
-        pool = self._executor()  # made here, in the loop's thread: one pool
+        with the ``key`` of a parse in progress waits for that one. ``time_limit`` counts
+        from the moment a worker has the job (not the pool's start-up); past it
+        ``asyncio.TimeoutError``. Raises what the loader raises (MeshError)."""
+        entry = self._running.get(key)
+        if entry is None:
+            pool = self._executor()  # made here, in the loop's thread: one pool
+            # from a thread: the first submit waits for the forkserver to import the loader
+            # (a second or two), which must not block the event loop
+            submitted = asyncio.ensure_future(asyncio.to_thread(pool.submit, partial(load_mesh, data, **options)))
+            result = asyncio.ensure_future(self._result(pool, submitted))
+            self._running[key] = entry = (submitted, result)
+            result.add_done_callback(lambda _: self._running.pop(key, None))
+        submitted, result = entry
         try:
-            future = await asyncio.to_thread(pool.submit, job)
-            return await asyncio.wrap_future(future)
+            await asyncio.shield(submitted)
+        except BrokenProcessPool:
+            pass  # the result says so
+        return await asyncio.wait_for(asyncio.shield(result), time_limit)
+
+    async def _result(self, pool: ProcessPoolExecutor, submitted: asyncio.Future) -> LoadedMesh:
+        try:
+            return await asyncio.wrap_future(await submitted)
         except BrokenProcessPool:  # a worker died (killed, out of memory): the next upload gets new ones
             if self._pool is pool:
                 self._pool = None

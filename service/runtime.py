@@ -75,12 +75,11 @@ class Runtime:
 
     async def parse(self, key: str, data: bytes, fmt: str, units: str, scale: float) -> LoadedMesh:
         """Parse an upload within the store's budget in the parser processes (parsing.py),
-        under the time limit (503 past it; the parse itself is bounded by the budget)."""
+        under the time limit from when a worker has it (503 past it)."""
         self.metrics.in_flight.inc()
         try:
-            return await asyncio.wait_for(
-                self.parser.load(key, data, format=fmt, units=units, scale=scale, **self.store.budget()),
-                self.settings.time_limit_s)
+            return await self.parser.load(key, data, self.settings.time_limit_s, format=fmt, units=units,
+                                          scale=scale, **self.store.budget())
         except asyncio.TimeoutError:
             raise self._time_limit() from None
         finally:
