@@ -11,9 +11,13 @@ rerun skips it.
 |---|---|
 | ``manifest.py`` | read and validate the manifest; one :class:`ObjectSpec` per object, with its fingerprint |
 | ``jobs.py`` | the work one executor task does (one object or one chunk), and its rows |
-| ``output.py`` | the Parquet schema, atomic object files, the completeness check, the summary |
+| ``output.py`` | the Parquet schema and metadata, atomic object files, the completeness check, the summary |
+| ``quality_column.py`` | the ``quality`` column's struct type, from the API's quality model |
+| ``empty.py`` | why a synthesis found no grasp (a suspect unit, jaws too narrow) |
 | ``executors.py`` | a local process pool, or a Dask cluster (``tcp://...`` or ``local:N``) |
-| ``progress.py`` | progress on the terminal (rich), as JSON lines, or none |
+| ``progress.py`` | progress on the terminal (rich, laid out for its width), as JSON lines, or none |
+| ``interrupt.py`` | Ctrl-C and SIGTERM: a flag the run stops at, cleanly |
+| ``trimesh_log.py`` | keeps trimesh's sampling-shortfall notes off the commands' output |
 | ``pipeline.py`` | the run: skip what is complete, submit, stream results back, write |
-| ``commands.py`` | the ``rank`` and ``synthesize`` subcommands of :mod:`service.cli` |
+| ``commands.py`` | the ``rank`` and ``synthesize`` subcommands of :mod:`graspq.cli` |
 """

@@ -1,7 +1,10 @@
 """The ``graspq rank`` and ``graspq synthesize`` subcommands (argument parsing and
 output; the work is in :mod:`graspq.batch.pipeline` and :mod:`graspq.batch.jobs`).
 
-Exit status: 0 success, 1 some object failed (``rank``), 2 bad input or usage.
+Exit status: 0 success; 1 some object failed (``rank``); 2 bad input or usage; 3 every
+object complete but some synthesis found no grasp (each one warned about with the reason,
+e.g. a unit its extent suggests; ``--allow-empty`` makes that 0); 130 / 143 stopped by
+SIGINT (Ctrl-C) / SIGTERM, after writing what finished and ``summary.json``.
 """
 
 from __future__ import annotations
@@ -34,15 +37,20 @@ def _request_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--cone-edges", type=int, default=None, help="friction pyramid edges m (default 8)")
     g.add_argument("--seed", type=int, default=None, help="random seed (default 0)")
     p.add_argument("--units", default="m", choices=["m", "cm", "mm", "in"], help="unit of the mesh file(s)")
+    p.add_argument("--allow-empty", action="store_true", help=(
+        "exit 0 even when a synthesis finds no grasp (default: exit 3, with a warning and its "
+        "reason per mesh, e.g. an extent that suggests millimetres)"))
 
 
 def add_parsers(sub) -> None:
     r = sub.add_parser("rank", help="rank or synthesize grasps for every object of a manifest, into Parquet",
                        description=("MANIFEST: a JSONL file (one object a line: id, mesh, units, and "
-                                    "`synthesize` options or `grasps` to rank) or a directory of meshes. "
+                                    "synthesize options or grasps to rank) or a directory of meshes. "
                                     "Writes DIR/objects/*.parquet, DIR/grasps.parquet and DIR/summary.json; "
                                     "rerunning skips complete objects. Exit 0 when every object is complete, "
-                                    "1 when any failed, 2 on bad usage."))
+                                    "1 when any failed, 2 on bad usage, 3 when a synthesis found no grasp "
+                                    "(see --allow-empty), 130/143 when stopped by Ctrl-C/SIGTERM (what "
+                                    "finished is written; rerun to resume)."))
     r.add_argument("manifest", help="JSONL manifest, or a directory of mesh files")
     r.add_argument("--out", required=True, metavar="DIR", help="output directory")
     r.add_argument("--scheduler", default=None, metavar="ADDR", help=(
@@ -57,11 +65,13 @@ def add_parsers(sub) -> None:
     r.add_argument("--simulate", metavar="JSON", default=None, help=(
         "simulate every jaw grasp on MuJoCo (adds the sim_* columns): the settings of POST "
         "/v1/grasps/simulate less mesh_id and grasps, as JSON text or @FILE, e.g. '{\"density\": 500}' "
-        "(exactly one of mass or density); a manifest line's own `simulate` takes precedence. "
+        "(exactly one of mass or density); a manifest line's own simulate takes precedence. "
         "Decompositions are cached in DIR/sim-cache"))
     _request_options(r)
     s = sub.add_parser("synthesize", help="synthesize ranked grasps on one mesh, as JSON",
-                       description="Prints (or writes with --out) the answer of POST /v1/grasps/synthesize.")
+                       description=("Prints (or writes with --out) the answer of POST /v1/grasps/synthesize. "
+                                    "Exit 0, 2 on bad input, 3 when no grasp was found (with a warning "
+                                    "and its reason on stderr; see --allow-empty)."))
     s.add_argument("mesh", help="mesh file (stl, obj, ply, off, glb)")
     s.add_argument("--scale", type=float, default=1.0, help="further scale factor")
     s.add_argument("--format", default=None, help="mesh format (default: from the extension)")
@@ -109,6 +119,7 @@ def _json_option(text: str, name: str) -> dict:
 
 
 def _rank(args) -> int:
+    from .interrupt import stop_on_signals
     from .pipeline import RunError, run
     from .progress import make_progress
 
@@ -128,20 +139,32 @@ def _rank(args) -> int:
     except (OSError, ValueError) as exc:
         print(f"graspq: --simulate: {exc}", file=sys.stderr)
         return 2
-    try:
-        summary = run(args.manifest, args.out, scheduler=args.scheduler, workers=args.workers,
-                      chunk_size=args.chunk_size, progress=make_progress(args.progress, args.quiet),
-                      directory_request=body, units=args.units, simulate=simulate)
-    except RunError as exc:
-        print(f"graspq: {exc}", file=sys.stderr)
-        return 2
+    with stop_on_signals() as stop:
+        try:
+            summary = run(args.manifest, args.out, scheduler=args.scheduler, workers=args.workers,
+                          chunk_size=args.chunk_size, progress=make_progress(args.progress, args.quiet),
+                          directory_request=body, units=args.units, simulate=simulate, stop=stop,
+                          allow_empty=args.allow_empty)
+        except RunError as exc:
+            print(f"graspq: {exc}", file=sys.stderr)
+            return stop.exit_status or 2
+    o = summary["objects"]
+    if summary["interrupted"]:  # always said, even with --quiet: the command did not finish
+        print(f"graspq rank: interrupted ({summary['interrupted']['signal']}): {o['complete']}/{o['valid']} "
+              f"objects complete, written to {args.out} (summary.json); rerun the same command to "
+              "resume", file=sys.stderr)
+        return summary["exit_status"]
     if not args.quiet and args.progress != "json":
-        o = summary["objects"]
         print(f"graspq rank: {o['complete']}/{o['valid']} objects complete ({o['skipped_already_complete']} "
               f"skipped, {o['done_this_run']} done now, {o['failed']} failed); "
               f"{summary['grasps']['rows_in_output']} grasps in {args.out}", file=sys.stderr)
         for f in summary["failures"][:20]:
             print(f"  line {f['line']} ({f.get('id') or 'no id'}): {f['field']}: {f['message']}", file=sys.stderr)
+    if not args.quiet:  # also with --progress json, whose stdout is for the machine
+        for w in summary["warnings"][:20]:
+            print(f"graspq rank: warning: line {w['line']} ({w['id']}): {w['message']}", file=sys.stderr)
+        if len(summary["warnings"]) > 20:
+            print(f"graspq rank: warning: {len(summary['warnings']) - 20} more in summary.json", file=sys.stderr)
     return summary["exit_status"]
 
 
@@ -164,7 +187,7 @@ def _synthesize(args) -> int:
     if isinstance(spec, LineFailure):
         print(f"graspq: {spec.field}: {spec.message}", file=sys.stderr)
         return 2
-    ok, result = run_synthesis(spec)
+    ok, result, warning = run_synthesis(spec)
     if not ok:
         print(f"graspq: {result['field']}: {result['message']}", file=sys.stderr)
         return 2
@@ -173,6 +196,9 @@ def _synthesize(args) -> int:
         Path(args.out).write_text(text + "\n", encoding="utf-8")
     else:
         print(text)
+    if warning is not None:
+        print(f"graspq synthesize: warning: {args.mesh}: {warning['message']}", file=sys.stderr)
+        return 0 if args.allow_empty else 3
     return 0
 
 

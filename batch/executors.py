@@ -3,8 +3,10 @@
 ``make_executor(None, workers)`` is a pool of ``workers`` local processes (default: the
 CPUs available). ``make_executor("tcp://HOST:8786")`` connects to a running Dask
 scheduler; ``make_executor("local:N")`` starts a Dask LocalCluster of N single-threaded
-worker processes. All have the same three methods: ``submit(fn, arg, key)`` returns a
-future, ``wait(futures)`` returns the finished ones (at least one), ``close()``.
+worker processes. All have the same methods: ``submit(fn, arg, key)`` returns a
+future, ``wait(futures, timeout)`` returns the finished ones (none when ``timeout``
+seconds pass first), ``close()`` waits for the running tasks, ``abort()`` does not (an
+interrupted run: queued tasks are cancelled and the workers stopped).
 """
 
 from __future__ import annotations
@@ -23,9 +25,10 @@ def _ready(_=None) -> int:
     graspq fails here, clearly, and start-up is not counted as work)."""
     import importlib
 
+    from .trimesh_log import drop_sampling_shortfall
+
     importlib.import_module("graspq.batch.jobs")
-    # trimesh's sampling warnings ("only got 194/200 samples!") would garble the progress bar
-    logging.getLogger("trimesh").setLevel(logging.ERROR)
+    drop_sampling_shortfall()  # it would garble the progress bar
     return os.getpid()
 
 
@@ -34,8 +37,12 @@ def _pool_worker(parent: int) -> None:
     ``graspq rank`` that owns the pool) is gone. A pool worker forks from the forkserver,
     not from the run, and waits on a queue whose write end it holds itself, so without
     this a run killed with SIGKILL would leave its workers behind for good."""
+    import signal
     import threading
 
+    # Ctrl-C reaches the whole process group: the run decides what to do (and stops us),
+    # a worker must not die on it with a traceback of its own
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     _ready()
 
     def watch():
@@ -101,8 +108,8 @@ class LocalPool:
     def submit(self, fn, arg, key: str):
         return self._pool.submit(fn, arg)
 
-    def wait(self, futures):
-        done, _ = cf.wait(futures, return_when=cf.FIRST_COMPLETED)
+    def wait(self, futures, timeout: float | None = None):
+        done, _ = cf.wait(futures, timeout=timeout, return_when=cf.FIRST_COMPLETED)
         return done
 
     def broken(self, exc: BaseException) -> bool:
@@ -115,6 +122,16 @@ class LocalPool:
 
     def close(self) -> None:
         self._pool.shutdown(wait=True, cancel_futures=True)
+
+    def abort(self) -> None:
+        # the executor has no public way to stop running tasks (terminate_workers is 3.14)
+        workers = list((getattr(self._pool, "_processes", None) or {}).values())
+        self._pool.shutdown(wait=False, cancel_futures=True)
+        for p in workers:
+            p.terminate()
+        for p in workers:
+            p.join(10)
+        self._pool.shutdown(wait=True)
 
 
 class DaskExecutor:
@@ -144,10 +161,13 @@ class DaskExecutor:
     def submit(self, fn, arg, key: str):
         return self.client.submit(fn, arg, key=key, pure=False)
 
-    def wait(self, futures):
+    def wait(self, futures, timeout: float | None = None):
         from distributed import wait
 
-        return wait(list(futures), return_when="FIRST_COMPLETED").done
+        try:
+            return wait(list(futures), timeout=timeout, return_when="FIRST_COMPLETED").done
+        except TimeoutError:
+            return set()
 
     def broken(self, exc: BaseException) -> bool:
         return False
@@ -159,6 +179,9 @@ class DaskExecutor:
         self.client.close()
         if self.cluster is not None:
             self.cluster.close()
+
+    def abort(self) -> None:
+        self.close()  # a closed client releases its futures: the scheduler drops their tasks
 
 
 def make_executor(scheduler: str | None, workers: int | None = None):

@@ -14,7 +14,6 @@ worker runs what or when.
 from __future__ import annotations
 
 import hashlib
-import json
 import os
 import re
 import time
@@ -28,12 +27,15 @@ from graspq.api import domain, domain_simulate
 from graspq.api import schemas as S
 from graspq.api import schemas_simulate as SS
 from graspq.api.fields import schema_error
+from graspq.api.pipeline import gripper as jaw_gripper
 from graspq.api.pipeline import pose_matrix
 from graspq.errors import GraspQError, InvalidInput, NotFound
 from graspq.meshes.gripper import quaternion_xyzw
 from graspq.meshes.identity import mesh_id_for
 from graspq.meshes.loading import DEFAULT_MAX_FACES, LoadedMesh, MeshError, load_mesh
 from graspq.meshes.metrics import ROBUST_STATISTICS
+
+from .empty import empty_reason
 
 
 def chunk_seed(seed: int, chunk: int) -> int:
@@ -90,7 +92,7 @@ def load_object_mesh(task: dict) -> LocalMeshes:
 
 # ----------------------------------------------------------------------------- rows
 
-def synthesis_rows(result: dict, metric: str, friction: float) -> list[dict]:
+def synthesis_rows(result: dict, metric: str, friction: float, cone_edges: int) -> list[dict]:
     """Rows (one per synthesized grasp, best first) from ``domain.synthesize``'s answer."""
     rows = []
     for g in result["grasps"]:
@@ -104,7 +106,8 @@ def synthesis_rows(result: dict, metric: str, friction: float) -> list[dict]:
                "contact_model": g["contacts"][0]["model"] if g["contacts"] else None,
                "friction": friction, "epsilon_l1": eps,
                "signed_epsilon_l1": q.get("signed_epsilon_l1"), "delta_l1": q.get("delta_l1"),
-               "robust_samples": rob.get("samples"), "quality": json.dumps(q, allow_nan=False)}
+               "robust_samples": rob.get("samples"), "quality": q, "center": result["center"],
+               "torque_scale": result["torque_scale"], "cone_edges": cone_edges}
         fc = q.get("force_closure")
         if isinstance(fc, dict):  # as the rank metric: the SOCP margin when closed, else 0
             row["force_closure_margin"] = fc["margin"] if fc["closed"] else 0.0
@@ -117,6 +120,16 @@ def synthesis_rows(result: dict, metric: str, friction: float) -> list[dict]:
         row["value"] = g["value"] if g.get("value") is not None else row.get(metric)
         rows.append(row)
     return rows
+
+
+def empty_warning(lm: LoadedMesh, req: S.SynthesizeRequest, result: dict) -> dict | None:
+    """Why synthesis found nothing (:func:`~graspq.batch.empty.empty_reason`), or None
+    when it returned grasps."""
+    if result["grasps"]:
+        return None
+    jaw = isinstance(req.gripper, S.ParallelJawSpec)
+    return empty_reason(lm.extents, lm.units, lm.scale, jaw_gripper(req.gripper).max_opening if jaw else None,
+                        result.get("candidates_considered"))
 
 
 def _synthesize_with_epsilon(req: S.SynthesizeRequest, store: LocalMeshes) -> dict:
@@ -154,10 +167,12 @@ def rank_rows(req: S.RankRequest, store: LocalMeshes, metrics: list[str], start:
         values[m] = (v, ok)
     main_v, main_ok = values[metrics[0]]
     model = "soft" if isinstance(req.grasps[0], S.RankPose) else req.contact_model
+    frame = store.lm.grasp_defaults()  # the c and rho domain.rank measures with
     rows = []
     for i, g in enumerate(req.grasps):
         row = {"grasp_index": start + i, "rank": None, "value": main_v[i], "valid": main_ok[i],
-               "contact_model": model, "friction": req.friction,
+               "contact_model": model, "friction": req.friction, "cone_edges": req.cone_edges,
+               "center": list(map(float, frame["center"])), "torque_scale": float(frame["torque_scale"]),
                "robust_samples": req.robust.samples if req.robust is not None else None,
                **_grasp_geometry(g, start + i)}
         for m, (v, _) in values.items():
@@ -217,7 +232,8 @@ def _failure(field: str, reason: str, message: str, **extra) -> dict:
 
 
 def run_task(task: dict) -> dict:
-    """Run one task; returns ``{"ok": True, "rows": [...], "seconds": s, "seed": seed}``
+    """Run one task; returns ``{"ok": True, "rows": [...], "seconds": s, "seed": seed,
+    "warning": why a synthesis found nothing or None}``
     or a failure ``{"ok": False, "field", "reason", "message", "phase"}``."""
     t0 = time.perf_counter()
     try:
@@ -232,9 +248,11 @@ def run_task(task: dict) -> dict:
         if task["kind"] == "synthesize":
             req = S.SynthesizeRequest.model_validate(body)
             result = _synthesize_with_epsilon(req, store)
-            rows = synthesis_rows(result, result["metric"], req.friction)
+            rows = synthesis_rows(result, result["metric"], req.friction, req.cone_edges)
+            warning = empty_warning(store.lm, req, result)
             seed = req.seed
         else:
+            warning = None
             seed = chunk_seed(body.get("seed", 0), task["chunk"])
             req = S.RankRequest.model_validate({**body, "seed": seed})  # body: this chunk's grasps
             rows = rank_rows(req, store, task["metrics"], task["start"])
@@ -252,21 +270,23 @@ def run_task(task: dict) -> dict:
         tb = traceback.format_exception_only(type(exc), exc)[-1].strip()
         return _failure("object", type(exc).__name__, tb, phase="compute")
     return {"ok": True, "rows": rows, "seed": seed, "load_s": t_load, "decomposition": decomposition,
-            "seconds": time.perf_counter() - t0}
+            "warning": warning, "seconds": time.perf_counter() - t0}
 
 
-def run_synthesis(spec) -> tuple[bool, dict]:
-    """``graspq synthesize``: the answer of ``POST /v1/grasps/synthesize`` for one
-    :class:`~graspq.batch.manifest.ObjectSpec` (with the mesh id the service would give
-    the file), or ``(False, failure)``."""
+def run_synthesis(spec) -> tuple[bool, dict, dict | None]:
+    """``graspq synthesize``: ``(True, answer, warning)`` with the answer of ``POST
+    /v1/grasps/synthesize`` for one :class:`~graspq.batch.manifest.ObjectSpec` (with the
+    mesh id the service would give the file) and :func:`empty_warning`, or
+    ``(False, failure, None)``."""
     task = {"mesh": spec.mesh, "format": spec.format, "units": spec.units, "scale": spec.scale}
     try:
         store = load_object_mesh(task)
     except MeshError as exc:
         return False, _failure("mesh" if exc.field in ("path", "data", "mesh") else f"mesh.{exc.field}",
-                               exc.reason, exc.message, phase="load")
+                               exc.reason, exc.message, phase="load"), None
     req = S.SynthesizeRequest.model_validate({**spec.request, "mesh_id": store.mesh_id})
     try:
-        return True, {"mesh_id": store.mesh_id, **domain.synthesize(req, store)}
+        result = domain.synthesize(req, store)
     except GraspQError as exc:
-        return False, _failure(exc.field, exc.reason, exc.message, phase="compute")
+        return False, _failure(exc.field, exc.reason, exc.message, phase="compute"), None
+    return True, {"mesh_id": store.mesh_id, **result}, empty_warning(store.lm, req, result)

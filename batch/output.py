@@ -19,8 +19,13 @@ nothing), ``positions``/``normals`` (k x 3, m; normals into the object), ``conta
 ``friction``, ``pose_matrix`` (4 x 4 pose-to-object, m, in the line's ``pose_frame``), ``pose_quaternion_xyzw``,
 ``opening`` (m), one column per metric (null when not asked), the robust statistics,
 ``quality`` (synthesis: every measure of the service's ``quality`` object for the grasp,
-as JSON text, so measures asked with ``quality_metrics`` are all kept) and ``seed``
-(the seed the grasp's chunk used). Synthesis rows always fill ``epsilon_l1`` (the
+a struct, :mod:`graspq.batch.quality_column`; null fields were not asked) and ``seed``
+(the seed the grasp's chunk used); ``mesh`` (the file's absolute path), ``units`` and
+``scale`` (as the mesh was read), ``center`` (c, m) and ``torque_scale`` (rho, m), the
+torque reference and scale the measures used, and ``cone_edges`` (m). Every file's
+schema metadata carries ``graspq.version``, ``graspq.conventions`` (JSON: the frame,
+units and scaling conventions) and ``graspq.columns`` (JSON: each column's unit or
+meaning); an object file also its spec, fingerprint and run info. Synthesis rows always fill ``epsilon_l1`` (the
 synthesis ranking's own measure), even when ``quality_metrics`` leaves it out of
 ``quality``; their ``force_closure_margin`` is the exact-closure margin of
 ``quality.force_closure`` when it is closed, 0 when not, null when not asked.
@@ -43,7 +48,10 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from graspq import __version__
+
 from .manifest import ObjectSpec
+from .quality_column import QUALITY, from_json_text
 
 _F = pa.float64()
 _MAT = pa.list_(pa.list_(_F))
@@ -56,11 +64,45 @@ SCHEMA = pa.schema([
     ("epsilon_l1", _F), ("signed_epsilon_l1", _F), ("delta_l1", _F), ("force_closure_margin", _F),
     ("robust_epsilon", _F), ("robust_lower", _F), ("robust_std_epsilon", _F),
     ("force_closure_probability", _F), ("robust_samples", pa.int32()),
-    ("quality", pa.string()), ("seed", pa.int64()),
+    ("quality", QUALITY), ("seed", pa.int64()),
     ("sim_success", pa.bool_()), ("sim_reason", pa.string()), ("sim_slip_distance", _F),
     ("sim_slip_rotation", _F), ("sim_lost_at", pa.string()), ("sim_contact_points", pa.int32()),
     ("sim_approach_collision", pa.bool_()),
+    ("mesh", pa.string()), ("units", pa.string()), ("scale", _F),
+    ("center", pa.list_(_F)), ("torque_scale", _F), ("cone_edges", pa.int32()),
 ])
+#: the conventions every number of the files follows (README, Conventions)
+CONVENTIONS = {
+    "units": "SI: m, N, N m, rad, s; meshes converted to metres from their `units` and `scale`",
+    "frame": "the object (mesh) frame; poses map the pose frame (pose_frame) to it",
+    "wrench": "[force; torque]",
+    "normals": "unit, pointing into the object",
+    "torque": "about `center` (c: the mesh's centre of mass) divided by `torque_scale` (rho: its characteristic length)",
+    "friction_cones": "inscribed pyramids of `cone_edges` edges with unit normal component; `friction` is mu",
+    "epsilon": "0 when the grasp is not force closed",
+}
+#: what each column holds, with its unit
+COLUMNS = {
+    "object": "manifest id", "line": "manifest line (1-based)", "kind": "synthesize | rank",
+    "grasp_index": "synthesis: the rank; ranking: the index in the line's grasps", "rank": "0 = best",
+    "metric": "the ranking metric", "value": "the ranking metric's value (null: invalid)",
+    "valid": "false when the jaws touch nothing", "positions": "k x 3 contact positions, m",
+    "normals": "k x 3 unit contact normals, into the object", "contact_model": "hard | soft",
+    "friction": "mu", "pose_matrix": "4 x 4 pose-to-object transform, m", "pose_quaternion_xyzw": "unit quaternion",
+    "opening": "jaw opening, m", "epsilon_l1": "scaled wrench units (torque / rho)",
+    "signed_epsilon_l1": "scaled wrench units", "delta_l1": "scaled wrench units",
+    "force_closure_margin": "SOCP closure margin when closed, else 0", "robust_epsilon": "mean epsilon_l1",
+    "robust_lower": "lower-tail epsilon_l1", "robust_std_epsilon": "std of epsilon_l1",
+    "force_closure_probability": "0 to 1", "robust_samples": "Monte Carlo samples",
+    "quality": "the service's quality object (struct; null fields not asked)", "seed": "the chunk's seed",
+    "sim_success": "simulated hold", "sim_reason": "why not", "sim_slip_distance": "m", "sim_slip_rotation": "rad",
+    "sim_lost_at": "phase contact was lost", "sim_contact_points": "count", "sim_approach_collision": "bool",
+    "mesh": "mesh file, absolute path", "units": "the mesh file's unit (m, cm, mm, in)",
+    "scale": "further scale factor", "center": "c, m (torque reference)", "torque_scale": "rho, m",
+    "cone_edges": "pyramid edges m",
+}
+FILE_METADATA = {b"graspq.version": __version__.encode(), b"graspq.conventions": json.dumps(CONVENTIONS).encode(),
+                 b"graspq.columns": json.dumps(COLUMNS).encode()}
 OBJECTS = "objects"
 GRASPS = "grasps.parquet"
 SUMMARY = "summary.json"
@@ -91,6 +133,7 @@ def object_table(spec: ObjectSpec, chunks: list[dict]) -> pa.Table:
     n = len(rows)
     cols["object"], cols["line"], cols["kind"] = [spec.id] * n, [spec.line] * n, [spec.kind] * n
     cols["metric"] = [spec.metrics[0]] * n
+    cols["mesh"], cols["units"], cols["scale"] = [spec.mesh] * n, [spec.units] * n, [float(spec.scale)] * n
     if spec.kind == "rank" and n:
         v = np.array([-np.inf if x is None else x for x in cols["value"]], float)
         order = np.lexsort((np.array(cols["grasp_index"]), -v))
@@ -130,7 +173,7 @@ def _atomic(path: Path, write) -> None:
 
 def write_object(out: Path, spec: ObjectSpec, table: pa.Table, info: dict) -> Path:
     """Write one finished object atomically, marked with its fingerprint."""
-    meta = {FINGERPRINT_KEY: spec.fingerprint.encode(), b"graspq.object": spec.id.encode(),
+    meta = {**FILE_METADATA, FINGERPRINT_KEY: spec.fingerprint.encode(), b"graspq.object": spec.id.encode(),
             b"graspq.spec": json.dumps({"mesh": spec.mesh, "units": spec.units, "scale": spec.scale,
                                         "kind": spec.kind, "metrics": spec.metrics}).encode(),
             b"graspq.info": json.dumps(info).encode()}
@@ -147,6 +190,35 @@ def is_complete(out: Path, spec: ObjectSpec) -> bool:
     except (OSError, pa.ArrowException):
         return False
     return meta.get(FINGERPRINT_KEY) == spec.fingerprint.encode()
+
+
+def object_warning(out: Path, spec: ObjectSpec) -> dict | None:
+    """The warning a complete object's file records (a synthesis without grasps), or None."""
+    try:
+        meta = pq.read_schema(object_path(out, spec.id)).metadata or {}
+    except (OSError, pa.ArrowException):
+        return None
+    if meta.get(FINGERPRINT_KEY) != spec.fingerprint.encode():
+        return None
+    return json.loads(meta.get(b"graspq.info", b"{}")).get("warning")
+
+
+def read_object(out: Path, spec: ObjectSpec) -> pa.Table:
+    """An object's file as a table of :data:`SCHEMA`. Files of earlier versions (JSON-text
+    ``quality``, fewer columns) are read too: a missing column is null, or the spec's
+    value for ``mesh``, ``units`` and ``scale``."""
+    t = pq.read_table(object_path(out, spec.id))
+    n, cols = t.num_rows, []
+    for f in SCHEMA:
+        if f.name in t.column_names:
+            col = t[f.name]
+            if f.name == "quality" and pa.types.is_string(col.type):
+                col = from_json_text(col)
+            cols.append(col.cast(f.type))
+        else:
+            fill = {"mesh": spec.mesh, "units": spec.units, "scale": float(spec.scale)}.get(f.name)
+            cols.append(pa.array([fill] * n, type=f.type))
+    return pa.Table.from_arrays(cols, schema=SCHEMA)
 
 
 def clean_temporaries(out: Path) -> int:
@@ -166,10 +238,10 @@ def consolidate(out: Path, specs: list[ObjectSpec]) -> int:
 
     def write(tmp):
         nonlocal rows
-        with pq.ParquetWriter(tmp, SCHEMA) as w:
+        with pq.ParquetWriter(tmp, SCHEMA.with_metadata(FILE_METADATA)) as w:
             for s in specs:
                 if is_complete(out, s):
-                    t = pq.read_table(object_path(out, s.id), schema=SCHEMA).replace_schema_metadata(None)
+                    t = read_object(out, s).replace_schema_metadata(FILE_METADATA)
                     w.write_table(t)
                     rows += t.num_rows
 

@@ -52,7 +52,13 @@ def _report(path: str, indent: int) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="graspq", description=__doc__.splitlines()[0])
+    from graspq.batch.trimesh_log import drop_sampling_shortfall
+
+    drop_sampling_shortfall()  # trimesh's "only got N/M samples!" is noise on a command's stderr
+    # help text is plain text: the module docstring's RST markup is for the docs
+    parser = argparse.ArgumentParser(prog="graspq", description=(
+        "GraspQ on the command line: analyse one grasp, run the HTTP service, or synthesize and "
+        "rank grasps for meshes and manifests. 'graspq COMMAND --help' describes each command."))
     parser.add_argument("--version", action="version", version=f"graspq {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("analyze", help="closure, quality and forces of one grasp given as JSON",

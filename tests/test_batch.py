@@ -119,7 +119,7 @@ def test_pool_run_completes_with_one_row_per_grasp(pool_run, manifest):
     synth = t.filter(pc.equal(t["kind"], "synthesize"))
     assert synth["pose_matrix"].null_count == 0 and synth["robust_std_epsilon"].null_count == 0
     for row in synth.to_pylist():
-        q = json.loads(row["quality"])
+        q = _without_nulls(row["quality"])  # a struct: measures not asked are null
         assert row["epsilon_l1"] == q["epsilon_l1"]
         assert set(q) == {"epsilon_l1", "force_closure"}  # the default quality_metrics
         assert (row["force_closure_margin"] > 0) == q["force_closure"]["closed"]
@@ -296,7 +296,7 @@ def test_batch_rows_equal_the_service_answers(pool_run, tmp_path):
                 assert row["robust_epsilon"] == g["robust"]["mean_epsilon"]
                 assert row["pose_matrix"] == g["pose"]["matrix"]
                 # every measure the service gave (its JSON leaves out nulls)
-                assert _without_nulls(json.loads(row["quality"])) == g["quality"]
+                assert _without_nulls(row["quality"]) == g["quality"]
         mesh_id = upload(http, "trimesh_torus.STL", units="cm").json()["mesh_id"]
         body = {k: v for k, v in lines["torus-poses"].items() if k not in ("id", "mesh", "units")}
         got = http.post("/v1/grasps/rank", json={**body, "mesh_id": mesh_id}).json()["results"]
@@ -390,9 +390,9 @@ def test_quality_metrics_without_epsilon_keep_the_ranking_value(tmp_path):
     for oid, keys in (("default", {"epsilon_l1", "force_closure"}), ("fc", {"force_closure"}), ("none", set())):
         assert [r["epsilon_l1"] for r in by[oid]] == eps, oid
         assert [r["value"] for r in by[oid]] == eps, oid
-        assert all(set(json.loads(r["quality"])) == keys for r in by[oid]), oid
+        assert all(set(_without_nulls(r["quality"])) == keys for r in by[oid]), oid
     for r in by["fc"]:
-        fc = json.loads(r["quality"])["force_closure"]
+        fc = r["quality"]["force_closure"]
         assert r["force_closure_margin"] == (fc["margin"] if fc["closed"] else 0.0)
         assert fc["closed"] or r["epsilon_l1"] == 0  # the inscribed pyramid closes only if the cone does
     assert all(r["force_closure_margin"] is None for r in by["none"])
