@@ -42,13 +42,12 @@ import json
 import os
 import re
 import tempfile
+from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
-
-from graspq import __version__
 
 from .manifest import ObjectSpec
 from .quality_column import QUALITY, from_json_text
@@ -101,7 +100,11 @@ COLUMNS = {
     "scale": "further scale factor", "center": "c, m (torque reference)", "torque_scale": "rho, m",
     "cone_edges": "pyramid edges m",
 }
-FILE_METADATA = {b"graspq.version": __version__.encode(), b"graspq.conventions": json.dumps(CONVENTIONS).encode(),
+try:  # as graspq.__version__ (the root package is above this layer)
+    VERSION = version("graspq")
+except PackageNotFoundError:  # a source tree that was never installed
+    VERSION = "0+unknown"
+FILE_METADATA = {b"graspq.version": VERSION.encode(), b"graspq.conventions": json.dumps(CONVENTIONS).encode(),
                  b"graspq.columns": json.dumps(COLUMNS).encode()}
 OBJECTS = "objects"
 GRASPS = "grasps.parquet"

@@ -52,6 +52,16 @@ def _report(path: str, indent: int) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """The command; Ctrl-C is one line and exit 130, not a traceback (``graspq rank``
+    handles it itself, writing what finished; ``serve`` is stopped by its server)."""
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:
+        print("graspq: interrupted", file=sys.stderr)
+        return 130
+
+
+def _main(argv: list[str] | None) -> int:
     from graspq.batch.trimesh_log import drop_sampling_shortfall
 
     drop_sampling_shortfall()  # trimesh's "only got N/M samples!" is noise on a command's stderr

@@ -353,3 +353,19 @@ def test_help_is_plain_text(command):
     assert r.returncode == 0
     for markup in ("``", ":mod:", ":func:", ":class:", "`"):
         assert markup not in r.stdout, (markup, r.stdout)
+
+
+def test_ctrl_c_during_synthesize_is_one_line():
+    proc = subprocess.Popen([sys.executable, "-m", "graspq.cli", "synthesize", str(MESHES / "ycb_power_drill.obj"),
+                             "--count", "40", "--robust-samples", "40", "--metric", "robust_epsilon"],
+                            cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    try:
+        time.sleep(8)  # imports done, synthesis running
+        os.killpg(proc.pid, signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(30)
+    assert proc.returncode == 130 and "Traceback" not in err and err.strip() == "graspq: interrupted", err
