@@ -13,6 +13,8 @@ import argparse
 import json
 import sys
 
+from graspq.meshes.metrics import DEFAULT_METRIC, DEFAULT_POINT_METRIC
+
 from .manifest import DEFAULT_CHUNK
 
 
@@ -31,7 +33,8 @@ def _request_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--count", type=int, default=None, help="grasps to return (default 10)")
     g.add_argument("--friction", type=float, default=None, help="friction coefficient mu (default 0.5)")
     g.add_argument("--metric", default=None,
-                   help="a synthesis metric (default max_disturbance for parallel jaws, epsilon_l1 for point contacts; docs/metrics.md)")
+                   help=f"a synthesis metric (default {DEFAULT_METRIC} for parallel jaws, {DEFAULT_POINT_METRIC} "
+                        "for point contacts; docs/metrics.md)")
     g.add_argument("--robust-samples", type=int, default=None,
                    help="Monte Carlo samples per grasp for robust statistics (default: none)")
     g.add_argument("--cone-edges", type=int, default=None, help="friction pyramid edges m (default 8)")

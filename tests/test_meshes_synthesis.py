@@ -50,8 +50,6 @@ def test_parallel_jaw_synthesis_on_real_meshes(name):
     mesh = lm.mesh
     r = synthesis(name)
     assert len(r.grasps) >= 5
-    size = float(np.linalg.norm(lm.extents))
-    P = r.contacts.positions.reshape(-1, 3)
     N = r.contacts.normals.reshape(-1, 3)
     # each patch's contacts carry its pressure at its lever arms (meshes/patches.py): they
     # are centred on the patch's centroid and stay within the pad (a patch in two pieces,
