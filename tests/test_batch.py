@@ -309,7 +309,10 @@ def test_batch_rows_equal_the_service_answers(pool_run, tmp_path):
 
 def test_synthesize_command(tmp_path, capsys):
     cube = str(MESHES / "trimesh_unit_cube.STL")
-    args = ["synthesize", cube, "--units", "cm", "--count", "3", "--robust-samples", "4", "--seed", "2"]
+    # a 1 cm cube: its contact pairs all lie within the default 1 cm separation, so ask for
+    # 2 mm to get three distinct ones
+    args = ["synthesize", cube, "--units", "cm", "--count", "3", "--robust-samples", "4", "--seed", "2",
+            "--request", json.dumps({"separation": {"distance": 0.002}})]
     r = graspq(*args, "--out", str(tmp_path / "g.json"))
     assert r.returncode == 0, r.stderr
     body = json.loads((tmp_path / "g.json").read_text())
