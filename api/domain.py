@@ -36,7 +36,7 @@ def grasp_map(req: S.GraspMapRequest, meshes: MeshSource) -> dict:
         g = P.grasp_input(req, meshes)
         grasp = g.grasp
         G = solvers.grasp_map(grasp)
-        out = {"grasp_map": G, "rank": int(solvers.numerical_rank(G)), "wrench_dim": grasp.wrench_dim,
+        out = {"grasp_map": G, "rank": int(solvers.grasp_rank(grasp)), "wrench_dim": grasp.wrench_dim,
                "force_coordinates": [int(solvers.wrench_basis(mo, grasp.dim).shape[1])
                                      for mo in grasp.models],
                **frame(grasp), "contacts": g.snapped}

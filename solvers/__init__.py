@@ -11,7 +11,7 @@ from .closure import ClosureResult, force_closure_exact, force_closure_linear, f
 from .cones import friction_cone_edges, frictionless_wrenches, primitive_wrenches
 from .contacts import ContactModel, Grasp, contact_frames, make_grasp, wrench_basis
 from .forces import ForceResult, internal_force_basis, optimal_forces
-from .grasp_map import grasp_map, grasp_matrix_measures, null_space_basis, numerical_rank
+from .grasp_map import grasp_map, grasp_matrix_measures, grasp_rank, null_space_basis, numerical_rank
 from .quality import (
     delta_from_volume,
     epsilon_l1,
@@ -28,7 +28,7 @@ __all__ = [
     "ClosureResult", "ContactModel", "ForceResult", "Grasp", "contact_frames",
     "delta_from_volume", "epsilon_l1", "epsilon_linf", "exact_cone_epsilon",
     "force_closure_exact", "force_closure_linear", "form_closure", "friction_cone_edges",
-    "frictionless_wrenches", "grasp_map", "grasp_matrix_measures", "internal_force_basis",
+    "frictionless_wrenches", "grasp_map", "grasp_matrix_measures", "grasp_rank", "internal_force_basis",
     "make_grasp", "null_space_basis", "numerical_rank", "optimal_forces", "primitive_wrenches",
     "signed_epsilon_l1", "skew", "wrench_basis", "wrench_space_quality", "wrench_transform",
 ]

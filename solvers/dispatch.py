@@ -101,7 +101,7 @@ def _qpsolvers(p: ForceProblem, time_limit: float = DEFAULTS.solver_time_limit_s
 
 def _forces_cvxpy(p: ForceProblem, time_limit: float = DEFAULTS.solver_time_limit_s) -> Solution:
     sol = _reference().optimal_forces_cvxpy(p.grasp, p.g, p.w, p.objective, p.f_max, p.cone, p.m, env=p.env,
-                                            joint_torques=p.joint_torques, torque_limits=p.torque_limits)
+                                            joint_torques=p.joint_torques, torque_limits=p.torque_limits, G=p.G)
     if p.objective == "max_margin":  # the reference maximises s; every backend reports the minimised -s
         sol.objective = -sol.objective
     return sol
@@ -109,12 +109,12 @@ def _forces_cvxpy(p: ForceProblem, time_limit: float = DEFAULTS.solver_time_limi
 
 def _torque_scaling_cvxpy(p: ForceProblem, time_limit: float = DEFAULTS.solver_time_limit_s) -> Solution:
     return _reference().torque_scaling_cvxpy(p.grasp, p.g, p.w, p.joint_torques, p.torque_limits, p.f_max,
-                                             p.cone, p.m, env=p.env)
+                                             p.cone, p.m, env=p.env, G=p.G)
 
 
 def _max_load_cvxpy(p: ForceProblem, time_limit: float = DEFAULTS.solver_time_limit_s) -> Solution:
     return _reference().max_load_cvxpy(p.grasp, p.g, p.w, p.load_rate, p.f_max, p.cone, p.m, env=p.env,
-                                       joint_torques=p.joint_torques, torque_limits=p.torque_limits)
+                                       joint_torques=p.joint_torques, torque_limits=p.torque_limits, G=p.G)
 
 
 # ------------------------------------------------------------ load capacity (task quality)

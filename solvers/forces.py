@@ -31,6 +31,7 @@ from .backends.highs_backend import INF, solve_lp
 from .cones import cone_support_min, primitive_wrenches
 from .constraints import allowed_motions, constraint_jacobian, split_wrench
 from .contacts import ContactModel, Grasp
+from .frames import conditioned, covector_back
 from .force_programs import CONES, OBJECTIVES, ForceProblem, structure_program
 from .grasp_map import force_layout, grasp_map, null_space_basis, svd_rank
 from .program import Solution
@@ -157,8 +158,13 @@ def optimal_forces(grasp: Grasp, wrenches, objective: str = "min_normal_sum",
     env_points, env_normals = environment_contacts(environment, grasp.dim)
     n_env = 0 if env_points is None else len(env_points)
 
+    # the programs are solved about the well-conditioned frame (w' = A w; the same forces
+    # balance the same load in every frame), the answers are reported about c over rho
+    framed, A_all = conditioned(grasp)
     G_all = grasp_map(grasp)
     G_all = G_all[None] if G_all.ndim == 2 else G_all
+    Gc_all = grasp_map(framed)
+    Gc_all = Gc_all[None] if Gc_all.ndim == 2 else Gc_all
     layout = force_layout(grasp.models, grasp.dim)
     key = ("forces", grasp.models, grasp.dim, objective, max_normal_force is not None, cone, m, n_env)
     structure = lambda: structure_program(layout, D, objective, max_normal_force is not None, cone, m,  # noqa: E731
@@ -171,22 +177,22 @@ def optimal_forces(grasp: Grasp, wrenches, objective: str = "min_normal_sum",
                                               n_env, n_q)
     out = []
     for g in range(grasp.batch_size):
-        G = G_all[g]
+        G, Gc, A = G_all[g], Gc_all[g], A_all[g]
         scale = torque_scaling(grasp.dim, grasp.torque_scale[g])
-        pinv, N = _pinv_and_null_space(G)
+        pinv, N = _pinv_and_null_space(Gc)  # the least-norm f of G f = b is that of (A G) f = A b
         J_f = None if not n_env else constraint_jacobian(env_points, env_normals, grasp.center[g],
                                                          float(grasp.torque_scale[g]))
-        env = None if J_f is None else J_f.T
+        env = None if J_f is None else A @ J_f.T
         Jt = None if Jt_all is None else Jt_all[g]
         torques = {} if Jt is None else {"joint_torques": Jt, "torque_limits": tau_max}
         per_grasp = []
         for w in W:
             ws = w * scale
-            problem = ForceProblem(grasp, g, G, layout, ws, objective, max_normal_force, cone, m, env=env,
+            problem = ForceProblem(grasp, g, Gc, layout, A @ ws, objective, max_normal_force, cone, m, env=env,
                                    key=key, structure=structure, **torques)
             sol = solve(problem, time_limit)
             res = _finish(grasp, g, G, pinv, N, layout, ws, scale, sol, chosen,
-                          max_normal_force, cone, m, objective, J_f=J_f)
+                          max_normal_force, cone, m, objective, J_f=J_f, problem=problem, frame=A)
             if Jt is not None:
                 _add_torques(res, problem, chosen, time_limit)
             per_grasp.append(res)
@@ -220,13 +226,16 @@ def _pinv_and_null_space(G: np.ndarray, rtol: float = 1e-9):
 
 
 def _finish(grasp, g, G, pinv, N, layout, ws, scale, sol: Solution, backend, f_max, cone, m,
-            objective, J_f=None) -> ForceResult:
+            objective, J_f=None, problem: ForceProblem | None = None, frame=None) -> ForceResult:
+    """The result about c over rho (G, ws, J_f) of a program solved about the conditioned
+    frame (``problem``: its G, w and environment; ``frame``: the map A there)."""
     nf = layout.size
     if sol.status != "optimal" or sol.x is None:
         cert = None
         if sol.status == "infeasible" and f_max is None:
-            cert = (_infeasibility_certificate(grasp, g, G, ws, sol.y, J_f) if cone == "exact"
-                    else _pyramid_certificate(grasp, g, ws, cone, m, J_f))
+            J_fc = None if problem.env is None else problem.env.T
+            cert = (_infeasibility_certificate(grasp, g, problem.G, problem.w, sol.y, J_fc, frame)
+                    if cone == "exact" else _pyramid_certificate(grasp, g, problem.w, cone, m, J_fc, frame))
         return ForceResult(sol.status, sol.objective, None, None, None, None, None, None, None,
                            None, None, float("nan"), sol.solve_ms, cert, backend, sol.detail,
                            solver_ms=sol.solver_ms)
@@ -236,7 +245,8 @@ def _finish(grasp, g, G, pinv, N, layout, ws, scale, sol: Solution, backend, f_m
     if J_f is not None:
         sigma = sol.x[-len(J_f):].copy()
         env_ws = J_f.T @ sigma
-    particular = pinv @ (-ws - env_ws)  # Q_s^+ F_os: the manipulating part
+    env_c = 0.0 if sigma is None else problem.env @ sigma
+    particular = pinv @ (-problem.w - env_c)  # Q_s^+ F_os: the manipulating part (pinv of problem.G)
     internal = f - particular
     lam = N.T @ internal
     k = grasp.num_contacts
@@ -268,7 +278,9 @@ def _finish(grasp, g, G, pinv, N, layout, ws, scale, sol: Solution, backend, f_m
                        sol.detail, **extra)
 
 
-def _infeasibility_certificate(grasp, g, G, ws, y, J_f=None):
+def _infeasibility_certificate(grasp, g, G, ws, y, J_f=None, frame=None):
+    """An unbalanceable wrench direction from the equilibrium duals y of a program on G, ws
+    and J_f written about the conditioned frame (``frame``: A), in SI coordinates about c."""
     if y is None or not np.isfinite(y).all() or np.linalg.norm(y) == 0:
         return None
     y = y / np.linalg.norm(y)
@@ -276,17 +288,21 @@ def _infeasibility_certificate(grasp, g, G, ws, y, J_f=None):
     for d in (y, -y):
         env_ok = J_f is None or (J_f @ d).min() >= -tol  # no sigma >= 0 pushes against d
         if env_ok and cone_support_min(g, grasp, G, d).min() >= -tol and d @ ws > 0:
+            if frame is not None:
+                d = covector_back(frame, d)[0]  # d . (A w) = (A^T d) . w
             # d . (S G_si f) = (S d) . (G_si f): back to SI wrench coordinates.
             d_si = d * torque_scaling(grasp.dim, grasp.torque_scale[g])
             return d_si / np.linalg.norm(d_si)
     return None
 
 
-def _pyramid_certificate(grasp, g, ws, cone, m, J_f=None):
+def _pyramid_certificate(grasp, g, ws, cone, m, J_f=None, frame=None):
     """For pyramid cones, G f = -w is infeasible exactly when -w is outside the cone
     spanned by the primitive wrenches W. LP (HiGHS): maximise d . w over d in [-1, 1]^D
-    with d . w_j >= 0 for every column; a positive optimum is the certificate."""
-    W = primitive_wrenches(grasp.select(g), m, cone)[0]
+    with d . w_j >= 0 for every column; a positive optimum is the certificate. ws and
+    J_f about the conditioned frame (``frame``: A, mapping the wrenches about c there)."""
+    one = grasp.select(g)
+    W = primitive_wrenches(one if frame is None else conditioned(one)[0], m, cone)[0]
     if J_f is not None:  # the environment's wrenches join the cone
         W = np.concatenate([W, J_f.T], axis=1)
     D = W.shape[0]
@@ -294,6 +310,8 @@ def _pyramid_certificate(grasp, g, ws, cone, m, J_f=None):
                                       -np.ones(D), np.ones(D))
     if status != "optimal" or -value <= 1e-9:
         return None
+    if frame is not None:
+        d = covector_back(frame, d)[0]
     d_si = d * torque_scaling(grasp.dim, grasp.torque_scale[g])
     return d_si / np.linalg.norm(d_si)
 
@@ -303,7 +321,7 @@ def internal_force_basis(grasp: Grasp) -> np.ndarray:
 
     Shapes: ``(n_f, n_f - rank G)``, or a list of them for a batch (ranks differ).
     """
-    G = grasp_map(grasp)
+    G = grasp_map(conditioned(grasp)[0])  # null(A G) = null(G): computed where G is well scaled
     if G.ndim == 2:
         return null_space_basis(G)
     return [null_space_basis(Gi) for Gi in G]

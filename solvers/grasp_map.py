@@ -15,6 +15,7 @@ from functools import cached_property, lru_cache
 import numpy as np
 
 from .contacts import ContactModel, Grasp, normal_index, wrench_basis
+from .frames import conditioned
 from .screws import torque_scaling, wrench_transform
 
 
@@ -122,6 +123,20 @@ def numerical_rank(G: np.ndarray, rtol: float = 1e-9) -> np.ndarray:
     s = np.linalg.svd(_as_batch(G), compute_uv=False)
     r = (s > rtol * np.maximum(s[:, :1], 1e-300)).sum(axis=-1)
     return r[0] if G.ndim == 2 else r
+
+
+def grasp_rank(grasp: Grasp, rtol: float = 1e-9):
+    """rank G of each grasp: the same about every c with every rho, so computed about the
+    grasp's well-conditioned frame (:mod:`solvers.frames`). An int, or (N,) for a batch.
+
+    >>> from graspq.solvers import make_grasp
+    >>> g = make_grasp([[0.05, 0, 0], [-0.05, 0, 0]], [[-1.0, 0, 0], [1.0, 0, 0]], center=[1e7, 0, 0])
+    >>> int(grasp_rank(g))  # no moment about the line through the contacts
+    5
+    >>> int(numerical_rank(grasp_map(g)))  # the SVD of G about c itself loses two more
+    3
+    """
+    return numerical_rank(grasp_map(conditioned(grasp)[0]), rtol)
 
 
 def svd_rank(G: np.ndarray, rtol: float = 1e-9):

@@ -30,6 +30,7 @@ from .constraints import constraint_jacobian
 from .contacts import Grasp
 from .force_programs import CONES, ForceProblem, structure_program
 from .forces import environment_contacts, normal_force_bounds, torque_limit_inputs
+from .frames import conditioned
 from .grasp_map import force_layout, grasp_map
 from .screws import torque_scaling
 
@@ -102,10 +103,12 @@ def max_load(grasp: Grasp, w0, w1, max_normal_force, cone: str = "exact", m: int
     env_points, env_normals = environment_contacts(environment, grasp.dim)
     n_env = 0 if env_points is None else len(env_points)
     G = grasp_map(grasp)
+    framed, A = conditioned(grasp)  # solved about the well-conditioned frame: w' = A w
+    Gc, A = grasp_map(framed), A[0]
     rho = float(grasp.torque_scale[0])
     scale = torque_scaling(grasp.dim, rho)
     J_f = None if not n_env else constraint_jacobian(env_points, env_normals, grasp.center[0], rho)
-    env = None if J_f is None else J_f.T
+    env = None if J_f is None else A @ J_f.T
     layout = force_layout(grasp.models, grasp.dim)
     Jt, tau_max = torque_limit_inputs(hand_jacobian, torque_limits, grasp, layout.size)
     n_q = 0 if tau_max is None else len(tau_max)
@@ -115,7 +118,7 @@ def max_load(grasp: Grasp, w0, w1, max_normal_force, cone: str = "exact", m: int
     out = []
     for a, b in zip(W0, W1):
         ws0, ws1 = a * scale, b * scale
-        problem = ForceProblem(grasp, 0, G, layout, ws0, "max_load", f_max, cone, m, env=env, load_rate=ws1,
+        problem = ForceProblem(grasp, 0, Gc, layout, A @ ws0, "max_load", f_max, cone, m, env=env, load_rate=A @ ws1,
                                key=key, structure=structure, **torques)
         sol = solve(problem, time_limit)
         out.append(_finish(G, layout, ws0, ws1, scale, J_f, sol, chosen))

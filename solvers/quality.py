@@ -21,7 +21,15 @@ Batch first: all grasps' wrenches are built by numpy at once, the grasps that ar
 certainly not force closed are removed by exact vectorised separation tests (and an
 LP), and the rest go to qhull, on growing subsets of their wrenches
 (:func:`nearest_facet_expanding`) rather than on all of them at once.
+
+Frames: screening and hulls work on the wrenches about the grasp's well-conditioned
+frame (:mod:`solvers.frames`; closure does not depend on the frame, their numerics
+do), and every facet found there is measured in the grasp's own frame (c, rho) through
+the frame change A: the facet ``u' . w' <= h'`` is ``u . w <= h'/|A^T u'|`` with
+``u = A^T u' / |A^T u'|``. So epsilon, its facet and the volume are those of the
+wrenches about c over rho, without the cancellation of a hull taken there when c is far.
 """
+
 
 from __future__ import annotations
 
@@ -38,6 +46,7 @@ from .closure_fast import positive_span_lp, separating_direction
 from .closure_result import CLOSURE_TOL
 from .cones import primitive_wrenches
 from .contacts import Grasp
+from .frames import conditioned, covector_back
 from .grasp_map import numerical_rank
 from .hull import Facets, GrowingHull, hull_facets, hull_vertices
 from .program import ConvexProgram
@@ -55,6 +64,29 @@ def delta_from_volume(volume, D: int):
 
 def _batch(W: np.ndarray) -> np.ndarray:
     return W[None] if W.ndim == 2 else W
+
+
+def framed_wrenches(grasp: Grasp, m: int = DEFAULTS.cone_edges, pyramid: str = "inscribed"):
+    """The primitive wrenches about the grasp's well-conditioned frame, W' (N, D, M), and
+    the frame changes A (N, D, D) with ``W' = A W`` (:func:`solvers.frames.conditioned`)."""
+    framed, A = conditioned(grasp)
+    return _batch(primitive_wrenches(framed, m, pyramid)), A
+
+
+def facet_scale(f: Facets, frame: np.ndarray | None) -> np.ndarray:
+    """Per facet of a hull of wrenches w' = A w: ``1 / |A^T u'|``, the factor that turns its
+    offset, and any support value along its normal, into the original frame's."""
+    if frame is None or f.offsets.size == 0:
+        return np.ones(f.offsets.shape)
+    return 1.0 / covector_back(frame, f.normals)[1]
+
+
+def in_frame(f: Facets, frame: np.ndarray | None) -> Facets:
+    """The facets of a hull of wrenches w' = A w as facets of the hull of w (``frame`` = A)."""
+    if frame is None or not f.full or f.offsets.size == 0:
+        return f
+    normals, _ = covector_back(frame, f.normals)
+    return Facets(normals, f.offsets * facet_scale(f, frame), f.volume / abs(np.linalg.det(frame)), True)
 
 
 def certainly_not_closed(W: np.ndarray) -> np.ndarray:
@@ -79,11 +111,13 @@ def certainly_not_closed(W: np.ndarray) -> np.ndarray:
     return out
 
 
-def l1_facets(W: np.ndarray, backend: str = "qhull", screen: str = "lp") -> list[Facets | None]:
+def l1_facets(W: np.ndarray, backend: str = "qhull", screen: str = "lp",
+              frames: np.ndarray | None = None) -> list[Facets | None]:
     """Hull facets of each grasp's wrench set; None where screening proved non-closure.
 
     ``screen``: "none" (hull every grasp), "vector" (numpy separation tests only) or
-    "lp" (those, then the positive-span LP before any hull).
+    "lp" (those, then the positive-span LP before any hull). ``frames`` (N, D, D): W are
+    conditioned wrenches A w and the facets are returned as those of w (:func:`in_frame`).
     """
     W = _batch(W)
     N = W.shape[0]
@@ -98,7 +132,7 @@ def l1_facets(W: np.ndarray, backend: str = "qhull", screen: str = "lp") -> list
             if status == "optimal" and margin <= CLOSURE_TOL * 1e-3:
                 out.append(None)
                 continue
-        out.append(hull_facets(W[g].T, backend))
+        out.append(in_frame(hull_facets(W[g].T, backend), None if frames is None else frames[g]))
     return out
 
 
@@ -111,7 +145,8 @@ def nearest_facet_expanding(Wg: np.ndarray, backend: str = "qhull", rtol: float 
 
 
 def expanding_subset(Wg: np.ndarray, backend: str = "qhull", rtol: float = 1e-12,
-                     seeds: np.ndarray | None = None, start: np.ndarray | None = None):
+                     seeds: np.ndarray | None = None, start: np.ndarray | None = None,
+                     frame: np.ndarray | None = None):
     """epsilon_l1, the nearest facet's outward normal (None when epsilon is 0) and the
     subset (mask (M,)) of the wrenches (D, M) whose hull the loop ended on.
 
@@ -124,6 +159,9 @@ def expanding_subset(Wg: np.ndarray, backend: str = "qhull", rtol: float = 1e-12
     points, whose degenerate (coplanar per contact) structure makes qhull slow.
     ``seeds`` (S, D): more start directions (the near facets' normals of a similar set);
     ``start`` (M,): a mask of wrenches to start with besides (a similar set's final subset).
+    ``frame`` (D, D): Wg are conditioned wrenches A w; the hulls are taken on them, the
+    distances (epsilon, the bounds) and the returned normal are those of w. Whether a
+    facet supports P does not depend on the frame and is tested on Wg.
     """
     D, M = Wg.shape
     points = Wg.T
@@ -149,16 +187,25 @@ def expanding_subset(Wg: np.ndarray, backend: str = "qhull", rtol: float = 1e-12
         h = f.normals @ Wg
         j = np.argmax(h, axis=1)
         h_p = h[np.arange(len(h)), j]
-        lower = float(f.offsets.min())
+        scale = facet_scale(f, frame)  # offsets and supports in the wrenches' own frame
+        offsets = f.offsets * scale
+        near = int(np.argmin(offsets))
+        lower = float(offsets[near])
+        own = f.offsets[near]  # the nearest facet's offset where the hull was taken
         if lower > 0:
-            best_upper = min(best_upper, float(h_p.min()))
-            if best_upper - lower <= rtol * max(1.0, lower):
-                return lower, f.nearest(), chosen
-        grow = (f.offsets < best_upper) & (h_p > f.offsets + rtol * max(1.0, abs(lower)))
+            best_upper = min(best_upper, float((h_p * scale).min()))
+            if best_upper - lower <= rtol * max(1.0, own) * scale[near]:
+                return lower, _normal(f, frame, near), chosen
+        grow = (offsets < best_upper) & (h_p > f.offsets + rtol * max(1.0, abs(own)))
         new = j[grow][~chosen[j[grow]]]
         if new.size == 0:
-            return (lower, f.nearest(), chosen) if lower > 0 else (0.0, None, chosen)
+            return (lower, _normal(f, frame, near), chosen) if lower > 0 else (0.0, None, chosen)
         chosen[new] = True
+
+
+def _normal(f: Facets, frame: np.ndarray | None, i: int) -> np.ndarray:
+    """Facet i's outward unit normal in the wrenches' own frame."""
+    return f.normals[i] if frame is None else covector_back(frame, f.normals[i])[0]
 
 
 def epsilon_from_facets(facets: list[Facets | None]) -> np.ndarray:
@@ -177,10 +224,10 @@ def epsilon_l1(grasp: Grasp, m: int = DEFAULTS.cone_edges, pyramid: str = "inscr
     >>> round(float(epsilon_l1(g)), 6)
     0.5
     """
-    W = _batch(primitive_wrenches(grasp, m, pyramid))
+    W, A = framed_wrenches(grasp, m, pyramid)
     if backend == "qhull" and _two_soft_fingers(grasp):
-        return grasp.unbatch(_epsilon_two_soft_screened(W, m, backend))
-    return grasp.unbatch(epsilon_l1_screened(W, backend, screen, m))
+        return grasp.unbatch(_epsilon_two_soft_screened(W, m, backend, A))
+    return grasp.unbatch(epsilon_l1_screened(W, backend, screen, m, A))
 
 
 def _two_soft_fingers(grasp: Grasp) -> bool:
@@ -191,24 +238,25 @@ def _two_soft_fingers(grasp: Grasp) -> bool:
             and bool(np.all(grasp.friction > 0)))
 
 
-def _epsilon_two_soft_screened(W: np.ndarray, m: int, backend: str) -> np.ndarray:
+def _epsilon_two_soft_screened(W: np.ndarray, m: int, backend: str, frames: np.ndarray) -> np.ndarray:
     from .two_contacts import epsilon_two_soft
 
     out = np.zeros(len(W))
     todo = np.flatnonzero(~certainly_not_closed(W))
     if todo.size:
-        eps = epsilon_two_soft(W[todo], m)
+        eps = epsilon_two_soft(W[todo], m, frame=frames[todo])
         out[todo] = eps
         for g in todo[np.isnan(eps)]:  # degenerate geometry: the general path
-            out[g] = epsilon_l1_closed(W[g], backend)
+            out[g] = nearest_facet(W[g], backend, edges=m, frame=frames[g])[0]
     return out
 
 
 def epsilon_l1_screened(W: np.ndarray, backend: str = "qhull", screen: str = "lp",
-                        edges: int | None = None) -> np.ndarray:
+                        edges: int | None = None, frames: np.ndarray | None = None) -> np.ndarray:
     """epsilon_l1 of a batch of wrench sets (N, D, M): screening, then the fast hull paths
-    (``edges``: the pyramids' m, for :func:`nearest_facet`'s choice)."""
-    return nearest_facets_screened(W, backend, screen, edges)[0]
+    (``edges``: the pyramids' m, for :func:`nearest_facet`'s choice; ``frames`` as for
+    :func:`nearest_facets_screened`)."""
+    return nearest_facets_screened(W, backend, screen, edges, frames)[0]
 
 
 def screened(W: np.ndarray, screen: str = "lp") -> np.ndarray:
@@ -231,16 +279,18 @@ def screened(W: np.ndarray, screen: str = "lp") -> np.ndarray:
 
 
 def nearest_facets_screened(W: np.ndarray, backend: str = "qhull", screen: str = "lp",
-                            edges: int | None = None):
+                            edges: int | None = None, frames: np.ndarray | None = None):
     """epsilon_l1 (N,) and the nearest facets' outward normals (None where epsilon is 0)
-    of a batch of wrench sets, skipping the sets that screening proves not closed."""
+    of a batch of wrench sets, skipping the sets that screening proves not closed.
+    ``frames`` (N, D, D): W are conditioned wrenches A w, the answers are those of w."""
     W = _batch(W)
     N = W.shape[0]
     eps, normals = np.zeros(N), [None] * N
     if screen == "lp" and single_hull(W.shape[2], edges):
         screen = "vector"  # one hull costs no more than the LP, and it decides closure too
     for g in screened(W, screen):
-        eps[g], normals[g], _ = nearest_facet(W[g], backend, edges=edges)
+        eps[g], normals[g], _ = nearest_facet(W[g], backend, edges=edges,
+                                              frame=None if frames is None else frames[g])
     return eps, normals
 
 
@@ -262,17 +312,18 @@ def single_hull(M: int, edges: int | None = None) -> bool:
 
 
 def nearest_facet(Wg: np.ndarray, backend: str = "qhull", seeds: np.ndarray | None = None,
-                  start: np.ndarray | None = None, edges: int | None = None):
+                  start: np.ndarray | None = None, edges: int | None = None,
+                  frame: np.ndarray | None = None):
     """(epsilon_l1, outward normal of the nearest facet or None, mask of the wrenches
-    whose hull gave it) of one screened set (D, M); ``seeds`` and ``start`` as for
-    :func:`expanding_subset`. One hull of all wrenches or the expanding loop, by M and
+    whose hull gave it) of one screened set (D, M); ``seeds``, ``start`` and ``frame`` as
+    for :func:`expanding_subset`. One hull of all wrenches or the expanding loop, by M and
     the pyramids' ``edges`` m (None: by M alone)."""
     if single_hull(Wg.shape[1], edges):
-        f = hull_facets(Wg.T, backend, premerge=False)
+        f = in_frame(hull_facets(Wg.T, backend, premerge=False), frame)
         e = f.epsilon()
         everything = np.ones(Wg.shape[1], bool)
         return (e, f.nearest(), everything) if e > 0 else (0.0, None, everything)
-    return expanding_subset(Wg, backend, seeds=seeds, start=start)
+    return expanding_subset(Wg, backend, seeds=seeds, start=start, frame=frame)
 
 
 def hull_distance(W: np.ndarray, time_limit: float = DEFAULTS.solver_time_limit_s) -> float:
@@ -309,9 +360,9 @@ def _distance_program(W: np.ndarray) -> ConvexProgram:
 
 def signed_epsilon_l1(grasp: Grasp, m: int = DEFAULTS.cone_edges, pyramid: str = "inscribed", backend: str = "qhull"):
     """epsilon_l1 when force closed, else -(distance from the origin to the GWS)."""
-    W = _batch(primitive_wrenches(grasp, m, pyramid))
-    facets = l1_facets(W, backend, "vector")
-    return grasp.unbatch(_signed(W, facets))
+    W, A = framed_wrenches(grasp, m, pyramid)
+    facets = l1_facets(W, backend, "vector", A)
+    return grasp.unbatch(_signed(_batch(primitive_wrenches(grasp, m, pyramid)), facets))
 
 
 def _signed(W, facets) -> np.ndarray:
@@ -362,7 +413,7 @@ def linf_support(W: np.ndarray, counts: list[int], U: np.ndarray) -> tuple[np.nd
 
 def epsilon_linf_single(W: np.ndarray, counts: list[int], backend: str = "qhull",
                         rtol: float = 1e-10, max_iter: int = 500, per_round: int = 4,
-                        start: np.ndarray | None = None) -> float:
+                        start: np.ndarray | None = None, frame: np.ndarray | None = None) -> float:
     """epsilon of the L-infinity GWS without forming the whole Minkowski sum.
 
     Expanding-polytope iteration. Q = conv(support points found so far) lies inside
@@ -377,6 +428,8 @@ def epsilon_linf_single(W: np.ndarray, counts: list[int], backend: str = "qhull"
     incremental hull:
     a hull of all support points of many directions would have tens of thousands of
     facets (sums of coplanar cone edges), the nearest ones need only a few.
+    ``frame`` (D, D): W are conditioned wrenches A w, epsilon is that of w (as for
+    :func:`expanding_subset`).
     """
     points = W.T[start] if start is not None else W.T.copy()
     hull = GrowingHull(points) if backend == "qhull" else None
@@ -385,16 +438,18 @@ def epsilon_linf_single(W: np.ndarray, counts: list[int], backend: str = "qhull"
         facets = hull.facets() if hull is not None else hull_facets(points, backend, premerge=False)
         if not facets.full:
             return 0.0
-        lower = facets.epsilon()
-        if lower <= 0:
+        if facets.epsilon() <= 0:
             return 0.0
-        order = np.argsort(facets.offsets)
-        near = order[facets.offsets[order] < best_upper][:per_round]
+        scale = facet_scale(facets, frame)  # offsets and supports in the wrenches' own frame
+        offsets = facets.offsets * scale
+        order = np.argsort(offsets)
+        lower, own = float(offsets[order[0]]), float(facets.offsets[order[0]])
+        near = order[offsets[order] < best_upper][:per_round]
         new_points, h = linf_support(W, counts, facets.normals[near])
-        best_upper = min(best_upper, float(h.min(initial=np.inf)))
-        if best_upper - lower <= rtol * max(1.0, lower):
+        best_upper = min(best_upper, float((h * scale[near]).min(initial=np.inf)))
+        if best_upper - lower <= rtol * max(1.0, own) * scale[order[0]]:
             return lower
-        fresh = np.unique(new_points[h > facets.offsets[near] + rtol * max(1.0, lower)], axis=0)
+        fresh = np.unique(new_points[h > facets.offsets[near] + rtol * max(1.0, own)], axis=0)
         if hull is not None:
             hull.add(fresh)
         points = np.vstack([points, fresh])
@@ -408,13 +463,13 @@ def epsilon_linf(grasp: Grasp, m: int = DEFAULTS.cone_edges, pyramid: str = "ins
     """
     from .cones import contact_wrench_counts
 
-    W = _batch(primitive_wrenches(grasp, m, pyramid))
+    W, A = framed_wrenches(grasp, m, pyramid)
     counts = contact_wrench_counts(grasp.models, m, grasp.dim)
     out = np.zeros(len(W))
     for g in screened(W, "lp"):
-        eps, _, start = nearest_facet(W[g], backend, edges=m)
+        eps, _, start = nearest_facet(W[g], backend, edges=m, frame=A[g])
         if eps > 0:  # the L1 hull's final subset holds the origin: the L-infinity loop starts there
-            out[g] = epsilon_linf_single(W[g], counts, backend, start=start)
+            out[g] = epsilon_linf_single(W[g], counts, backend, start=start, frame=A[g])
     return grasp.unbatch(out)
 
 
@@ -439,15 +494,15 @@ def wrench_space_quality(grasp: Grasp, m: int = DEFAULTS.cone_edges, pyramid: st
     """Every hull-based measure of each grasp. The volume needs every grasp's whole hull,
     closed or not; without it the grasps proved not closed are skipped and epsilon and
     its facet come from the fast hull paths (:func:`nearest_facet`)."""
-    W = _batch(primitive_wrenches(grasp, m, pyramid))
+    W, A = framed_wrenches(grasp, m, pyramid)  # closure and hulls; the rest about c over rho
     N, D, _ = W.shape
     worst = np.full((N, D), np.nan)
     if volume:  # the volume needs every grasp's whole hull
-        facets = l1_facets(W, backend, "none")
+        facets = l1_facets(W, backend, "none", A)
         eps = epsilon_from_facets(facets)
         normals = [f.nearest() if e > 0 else None for f, e in zip(facets, eps)]
     else:  # epsilon and its facet only: screening, then the fast hull paths
-        eps, normals = nearest_facets_screened(W, backend, "lp", m)
+        eps, normals = nearest_facets_screened(W, backend, "lp", m, A)
     for g in range(N):
         if eps[g] > 0:
             worst[g] = -normals[g]
@@ -456,7 +511,9 @@ def wrench_space_quality(grasp: Grasp, m: int = DEFAULTS.cone_edges, pyramid: st
             if d is None:
                 d = separating_direction(W[g], np.linalg.svd(W[g])[0][:, -1])
             if d is not None:
-                worst[g] = d
+                worst[g] = covector_back(A[g], d)[0]
+    if signed or projections:
+        W = _batch(primitive_wrenches(grasp, m, pyramid))
     u = grasp.unbatch
     result = WrenchSpaceQuality(u(eps), None, None, None, u(worst), None, None, None, None)
     if signed:
@@ -546,16 +603,17 @@ def _pyramid_bracket(grasp: Grasp, m: int, backend: str, starts: list, closed: n
     ``closed`` already (the inscribed pyramids nest) and, for the circumscribed pyramid,
     where the inscribed one is closed (it contains it).
     """
-    Wi = _batch(primitive_wrenches(grasp, m, "inscribed"))
-    Wc = _batch(primitive_wrenches(grasp, m, "circumscribed"))
+    Wi, A = framed_wrenches(grasp, m, "inscribed")
+    Wc, _ = framed_wrenches(grasp, m, "circumscribed")
     N = len(Wi)
     lo, hi = np.zeros(N), np.zeros(N)
     masks: list = [None] * N
     for g in _screened_unless(Wi, closed):
-        lo[g], _, masks[g] = nearest_facet(Wi[g], backend, start=starts[g], edges=m)
+        lo[g], _, masks[g] = nearest_facet(Wi[g], backend, start=starts[g], edges=m, frame=A[g])
     closed_i = lo > 0
     for g in _screened_unless(Wc, closed_i):
-        hi[g], _, _ = nearest_facet(Wc[g], backend, start=masks[g] if closed_i[g] else None, edges=m)
+        hi[g], _, _ = nearest_facet(Wc[g], backend, start=masks[g] if closed_i[g] else None, edges=m,
+                                    frame=A[g])
     return lo, hi, [mask if c else None for mask, c in zip(masks, closed_i)]
 
 

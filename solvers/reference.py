@@ -52,6 +52,14 @@ def solve(prob: cp.Problem) -> tuple[str, float, str]:
     return _STATUS.get(prob.status, "numerical_failure"), (time.perf_counter() - t0) * 1e3, prob.status
 
 
+def _one_map(grasp: Grasp, g: int, G: np.ndarray | None) -> np.ndarray:
+    """G (D, n_f) of grasp g: the given one, else its grasp map."""
+    if G is not None:
+        return G
+    G = grasp_map(grasp)
+    return G if G.ndim == 2 else G[g]
+
+
 def _cone_constraints(f, layout, mu, gamma, rho, s, cone: str, m: int):
     """Friction-cone constraints on the stacked contact forces f with slip margin s:
     every contact holds with its normal force lowered by s."""
@@ -79,14 +87,14 @@ def _cone_constraints(f, layout, mu, gamma, rho, s, cone: str, m: int):
 def optimal_forces_cvxpy(grasp: Grasp, g: int, w: np.ndarray, objective: str,
                          f_max: float | None, cone: str = "exact", m: int = DEFAULTS.cone_edges,
                          env: np.ndarray | None = None, joint_torques: np.ndarray | None = None,
-                         torque_limits: np.ndarray | None = None) -> Solution:
-    """Contact forces with G f = -w in the cones, optimal for ``objective`` (w scaled).
+                         torque_limits: np.ndarray | None = None, G: np.ndarray | None = None) -> Solution:
+    """Contact forces with G f = -w in the cones, optimal for ``objective`` (w scaled; G the
+    grasp's map unless given, as the conditioned one of :mod:`solvers.frames`).
 
     With ``env`` = J_f^T (D, n_e): G f + J_f^T sigma = -w, sigma >= 0 (x = [f, s?, sigma]).
     With ``joint_torques`` = J_h^T (n_q, n_f) and ``torque_limits`` (n_q,): |J_h^T f| <= tau_max.
     """
-    G = grasp_map(grasp)
-    G = G if G.ndim == 2 else G[g]
+    G = _one_map(grasp, g, G)
     layout = force_layout(grasp.models, grasp.dim)
     k = grasp.num_contacts
     f = cp.Variable(layout.size)
@@ -133,11 +141,10 @@ def optimal_forces_cvxpy(grasp: Grasp, g: int, w: np.ndarray, objective: str,
 
 def torque_scaling_cvxpy(grasp: Grasp, g: int, w: np.ndarray, joint_torques: np.ndarray,
                          torque_limits: np.ndarray, f_max=None, cone: str = "exact", m: int = DEFAULTS.cone_edges,
-                         env: np.ndarray | None = None) -> Solution:
+                         env: np.ndarray | None = None, G: np.ndarray | None = None) -> Solution:
     """min t  s.t.  G f (+ J_f^T sigma) = -w,  f in the cones,  sigma >= 0,
     |J_h^T f| <= t tau_max  (x = [f, t, sigma])."""
-    G = grasp_map(grasp)
-    G = G if G.ndim == 2 else G[g]
+    G = _one_map(grasp, g, G)
     layout = force_layout(grasp.models, grasp.dim)
     k = grasp.num_contacts
     f, t = cp.Variable(layout.size), cp.Variable()
@@ -159,12 +166,11 @@ def torque_scaling_cvxpy(grasp: Grasp, g: int, w: np.ndarray, joint_torques: np.
 
 def max_load_cvxpy(grasp: Grasp, g: int, w0: np.ndarray, w1: np.ndarray, f_max, cone: str = "exact",
                    m: int = DEFAULTS.cone_edges, env: np.ndarray | None = None, joint_torques: np.ndarray | None = None,
-                   torque_limits: np.ndarray | None = None) -> Solution:
+                   torque_limits: np.ndarray | None = None, G: np.ndarray | None = None) -> Solution:
     """max s  s.t.  G f (+ J_f^T sigma) = -(w0 + s w1),  f in the cones,  f_n <= f_max,
     sigma >= 0 (w0, w1 scaled), and |J_h^T f| <= tau_max when ``joint_torques`` = J_h^T
     (n_q, n_f) and ``torque_limits`` are given. x = [f, s, sigma]; the objective value is s."""
-    G = grasp_map(grasp)
-    G = G if G.ndim == 2 else G[g]
+    G = _one_map(grasp, g, G)
     layout = force_layout(grasp.models, grasp.dim)
     k = grasp.num_contacts
     f = cp.Variable(layout.size)

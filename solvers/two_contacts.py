@@ -41,24 +41,27 @@ def candidate_points(m: int) -> np.ndarray:
     return np.array(rows, dtype=np.int64)
 
 
-def epsilon_two_soft(W: np.ndarray, m: int, rtol: float = 1e-9) -> np.ndarray:
+def epsilon_two_soft(W: np.ndarray, m: int, rtol: float = 1e-9, frame: np.ndarray | None = None) -> np.ndarray:
     """epsilon_l1 of N two-soft-contact wrench sets W (N, 6, 4m), columns ordered as
     :func:`solvers.primitive_wrenches` makes them (contact 1 edges at +gamma, at -gamma,
     then contact 2). Zero where the origin is not strictly inside. Returns (N,).
     NaN marks a set whose facets could not be found this way (degenerate geometry);
-    the caller falls back to qhull for it.
+    the caller falls back to qhull for it. ``frame`` (N, 6, 6): W are the wrenches A w of
+    the sets whose epsilon is wanted (:mod:`solvers.frames`), each facet's offset is then
+    divided by ``|A^T u|``.
     """
     N, D, M = W.shape
     out = np.empty(N)
     for start in range(0, N, CHUNK):
-        out[start:start + CHUNK] = _epsilon_chunk(W[start:start + CHUNK], m, rtol)
+        out[start:start + CHUNK] = _epsilon_chunk(W[start:start + CHUNK], m, rtol,
+                                                  None if frame is None else frame[start:start + CHUNK])
     return out
 
 
 CHUNK = 128  # grasps per vectorised block (keeps the (grasps, candidates, wrenches) arrays small)
 
 
-def _epsilon_chunk(W: np.ndarray, m: int, rtol: float) -> np.ndarray:
+def _epsilon_chunk(W: np.ndarray, m: int, rtol: float, frame: np.ndarray | None = None) -> np.ndarray:
     N, D, M = W.shape
     idx = candidate_points(m)  # (C, 6)
     X = np.swapaxes(W, 1, 2)[:, idx]  # (N, C, 6 points, 6 coords)
@@ -76,6 +79,8 @@ def _epsilon_chunk(W: np.ndarray, m: int, rtol: float) -> np.ndarray:
     above = side.min(axis=-1) >= -tol
     facet = valid & (below | above)
     offset = np.where(below, h, -h)  # distance of the facet plane along its outward normal
+    if frame is not None:  # the same half-spaces in the original frame: (A^T u) . w <= h
+        offset = offset / np.linalg.norm(np.einsum("nji,ncj->nci", frame, u), axis=-1)
     offset = np.where(facet, offset, np.inf)
     eps = offset.min(axis=1)
     eps = np.where(np.isfinite(eps), np.maximum(eps, 0.0), np.nan)
