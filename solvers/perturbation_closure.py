@@ -41,6 +41,7 @@ from .cones import contact_wrench_counts, primitive_wrenches
 from .contacts import Grasp
 from .hull import hull_vertices
 from .load_programs import NormalLimits, load_problems
+from .frames import conditioned
 from .quality import l1_facets
 from .task_quality import RESISTANCE_CAP, force_wrench_map, inscribed_radius
 
@@ -102,7 +103,8 @@ def perturbation_closure(grasp: Grasp, contour, m: int = DEFAULTS.cone_edges, ba
     if backend not in PERTURBATION_BACKENDS:
         raise InvalidInput("backend", "unknown_backend", f"unknown backend {backend!r}; expected one of "
                            f"{PERTURBATION_BACKENDS}", backend=str(backend), expected=list(PERTURBATION_BACKENDS))
-    grasp = grasp.select(slice(None))
+    # physical, so computed about the well-conditioned frame (hull and supports alike)
+    grasp = conditioned(grasp.select(slice(None)))[0]
     V = contour_vertices(contour, grasp.dim)
     if backend == "qhull":
         return _by_facets(grasp, V, m)

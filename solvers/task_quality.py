@@ -35,6 +35,7 @@ from graspq.limits import DEFAULTS
 from . import dispatch
 from .contacts import Grasp
 from .dynamics import STANDARD_GRAVITY
+from .frames import conditioned
 from .hull import facets_qhull
 from .load_programs import LoadProblem, load_problems, normal_limits
 from .screws import skew, torque_scaling
@@ -142,6 +143,7 @@ def gravity_resistance(grasp: Grasp, task: Task, cone: str = "inscribed", m: int
     (1.019368, 1.019368)
     """
     task.check(grasp)
+    grasp = conditioned(grasp)[0]  # physical: computed where force and torque rows are alike
     limits = normal_limits(grasp, task.force_limit, task.groups)
     g = np.broadcast_to(task.gravity, (grasp.batch_size, grasp.dim))
     L = np.einsum("nij,nj->ni", load_wrench_map(grasp, task), task.mass * g)  # (N, D): the weight per g
@@ -194,6 +196,7 @@ def max_disturbance(grasp: Grasp, task: Task, cone: str = "inscribed", m: int = 
     (7.071068, 7.071068, True)
     """
     task.check(grasp)
+    grasp = conditioned(grasp)[0]  # physical: computed where force and torque rows are alike
     limits = normal_limits(grasp, task.force_limit, task.groups)
     d = grasp.dim
     weight = task.mass * float(np.linalg.norm(np.atleast_2d(task.gravity), axis=-1).max())

@@ -269,3 +269,22 @@ def test_an_impossible_load_about_a_far_center_is_still_impossible_with_a_certif
     r = solvers.optimal_forces(solvers.make_grasp(P, N, friction=0.5, model="hard", center=center), w)
     assert r.status == "infeasible"
     assert r.certificate is not None and r.certificate @ w > 0
+
+
+# ------------------------------------------------------- the physical task measures
+
+@pytest.mark.parametrize("center", FAR)
+def test_task_measures_and_perturbation_closure_about_a_far_center(center):
+    """Gravity resistance, the worst disturbance and perturbation closure are physical:
+    the same numbers about any c."""
+    from graspq.solvers.task_quality import Task, gravity_resistance, max_disturbance
+
+    task = Task(1.0, (0.0, 0.0, 0.0), force_limit=20.0)
+    near = solvers.make_grasp(CUBE_P, CUBE_N, friction=0.5)
+    far = solvers.make_grasp(CUBE_P, CUBE_N, friction=0.5, center=center, torque_scale=3e-3)
+    assert float(gravity_resistance(far, task).value[0]) == pytest.approx(
+        float(gravity_resistance(near, task).value[0]), rel=1e-9)
+    assert float(max_disturbance(far, task).value[0]) == pytest.approx(
+        float(max_disturbance(near, task).value[0]), rel=1e-7)
+    p0 = float(solvers.perturbation_closure(near, CUBE_P)[0])
+    assert p0 > 0 and float(solvers.perturbation_closure(far, CUBE_P)[0]) == pytest.approx(p0, rel=1e-9)
