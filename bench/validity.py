@@ -45,7 +45,7 @@ sys.path.insert(0, str(ROOT))
 from graspq.meshes.gripper import ParallelJawGripper  # noqa: E402
 from graspq.meshes.loading import load_mesh  # noqa: E402
 from graspq.meshes.parallel_jaw import sample_antipodal  # noqa: E402
-from graspq.meshes.metrics import Task  # noqa: E402
+from graspq.meshes.metrics import DEFAULT_METRIC, Task  # noqa: E402
 from graspq.meshes.ranking import METRICS, evaluate  # noqa: E402
 from graspq.meshes.synthesis import synthesize_parallel_jaw  # noqa: E402
 from graspq.sim import Protocol, simulate_grasps  # noqa: E402
@@ -72,6 +72,22 @@ def roc_auc(score: np.ndarray, success: np.ndarray) -> float:
     ranks = rankdata(np.asarray(score, float))  # average ranks: ties count half
     u = ranks[success].sum() - n1 * (n1 + 1) / 2
     return float(u / (n1 * n0))
+
+
+def auc_difference_interval(values: dict, success: list, metric: str, baseline: str,
+                            rounds: int = 2000, seed: int = 0) -> list[float]:
+    """95 % interval of pooled AUC(metric) - AUC(baseline): a paired bootstrap, the
+    candidates resampled with replacement within each object (``values[m]`` and
+    ``success`` are lists with one array per object)."""
+    rng = np.random.default_rng(seed)
+    diffs = []
+    for _ in range(rounds):
+        pick = [rng.integers(len(s), size=len(s)) for s in success]
+        ok = np.concatenate([s[i] for s, i in zip(success, pick)])
+        a = roc_auc(np.concatenate([v[i] for v, i in zip(values[metric], pick)]), ok)
+        b = roc_auc(np.concatenate([v[i] for v, i in zip(values[baseline], pick)]), ok)
+        diffs.append(a - b)
+    return [round(float(q), 4) for q in np.percentile(diffs, [2.5, 97.5])]
 
 
 def candidates(lm, gripper, friction: float, cap: int, seed: int):
@@ -224,7 +240,11 @@ def main(argv=None) -> int:
         "objects": rows,
         "pooled": {"candidates": int(len(success)), "success_rate": round(float(success.mean()), 4),
                    "auc": {m: roc_auc(np.concatenate(pooled_values[m]), success) for m in METRICS},
-                   "top10_success_rate": round(float(np.mean(top)), 4) if top else None},
+                   "top10_success_rate": round(float(np.mean(top)), 4) if top else None,
+                   # is another metric's pooled AUC really better than the default's?
+                   "auc_minus_default_95": {m: auc_difference_interval(pooled_values, pooled_success, m,
+                                                                        DEFAULT_METRIC)
+                                            for m in METRICS if m != DEFAULT_METRIC}},
         "seconds": round(time.perf_counter() - t0, 1),
         "machine": {"python": platform.python_version(), "nproc": os.cpu_count(),
                     "platform": platform.platform()},

@@ -340,7 +340,7 @@ METRICS: dict[str, Metric] = {m.name: m for m in [
 #: The metric synthesis, ranking and ``graspq rank`` sort by unless told otherwise: the one
 #: with the best pooled ROC AUC against simulated success in bench/validity.py (README's
 #: validity table; docs/metrics.md).
-DEFAULT_METRIC = "gravity_resistance"
+DEFAULT_METRIC = "max_disturbance"
 #: The metric point-contact synthesis ranks by unless told otherwise (the task metrics are
 #: for parallel jaws; point contacts take epsilon_l1 or a robust metric).
 DEFAULT_POINT_METRIC = "epsilon_l1"
