@@ -44,6 +44,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from graspq.api.schemas_json import strict_json_numbers
 from graspq.meshes.loading import FORMATS
 from graspq.meshes.ranking import ROBUST
 
@@ -64,6 +65,10 @@ class LineHeader(BaseModel):
     """The object fields of a manifest line (the request fields are validated apart)."""
 
     model_config = ConfigDict(extra="ignore", allow_inf_nan=False)
+
+    @classmethod
+    def __get_pydantic_core_schema__(cls, source, handler):
+        return strict_json_numbers(handler(source))  # JSON's types, as every request model
 
     id: str | None = Field(None, min_length=1, max_length=512, description=(
         "Object id, unique in the manifest. Default: the mesh path as written."))

@@ -344,6 +344,8 @@ def test_synthesize_command(tmp_path, capsys):
       "metric": "robust_lower"}, "robust", "required"),
     ({"mesh": "a.xyz", "synthesize": {"gripper": {"type": "parallel_jaw"}}}, "format", "unknown_format"),
     ({"mesh": "a.stl", "units": "ft", "synthesize": {}}, "units", "literal_error"),
+    ({"mesh": "a.stl", "scale": True, "synthesize": {}}, "scale", "float_type"),  # JSON's types, as the API
+    ({"mesh": "a.stl", "scale": "2", "synthesize": {}}, "scale", "float_type"),
     ({"mesh": "a.stl", "synthesize": {"mesh_id": "x", "gripper": {"type": "parallel_jaw"}}}, "mesh_id",
      "not_allowed"),
     ([1, 2], "line", "not_an_object"),
