@@ -247,6 +247,16 @@ def test_perturbation_closure_of_known_planar_grasps(mu):
     assert perturbation_closure(g, inner)[0] == perturbation_closure(g, V)[0]
 
 
+@pytest.mark.parametrize("mu", [0.05, 0.2, 0.5, 1.0, 2.0, 4.9])
+def test_the_notes_bound_holds_on_the_planar_examples_within_its_range(mu):
+    """0 < m < n mu / (1 + mu)^2 for the rod (n = 2, every mu: its closed form is below the
+    bound as 3 mu^2 - 2 mu + 15 > 0) and for the triangle (n = 3, mu < 5)."""
+    for case, n in ((rod, 2), (triangle, 3)):
+        g, V = case(mu)
+        m = perturbation_closure(g, V)[0]
+        assert 0 < m < n * mu / (1 + mu) ** 2
+
+
 def test_the_notes_bound_fails_for_much_friction_and_for_little():
     """n mu / (1 + mu)^2 tends to 0 for mu -> 0 and for mu -> oo; a grasp that holds with
     some friction holds with more, and a form-closed grasp needs none: m stays positive."""
