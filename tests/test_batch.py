@@ -24,6 +24,7 @@ import pytest
 
 from graspq.meshes.metrics import DEFAULT_METRIC
 import trimesh
+from _processes import alive, descendants, graspq as run_graspq
 from _service_server import MESHES, REPO, Server, upload
 
 from graspq.batch.manifest import parse_line, read_manifest
@@ -73,8 +74,7 @@ def _write(path: Path, lines: list, extra: str = "") -> Path:
 
 
 def graspq(*args: str, timeout: float = 240) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "graspq.cli", *args], cwd=REPO, capture_output=True,
-                          text=True, timeout=timeout)
+    return run_graspq(*args, timeout=timeout)
 
 
 def _rows(out: Path):
@@ -403,31 +403,6 @@ def test_quality_metrics_without_epsilon_keep_the_ranking_value(tmp_path):
     assert all(r["force_closure_margin"] is None for r in by["none"])
 
 
-def _descendants(pid: int) -> set[int]:
-    """Every live descendant of ``pid``, from /proc."""
-    children: dict[int, list[int]] = {}
-    for d in Path("/proc").iterdir():
-        if d.name.isdigit():
-            try:
-                ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
-            except (OSError, IndexError, ValueError):
-                continue
-            children.setdefault(ppid, []).append(int(d.name))
-    out, todo = set(), [pid]
-    while todo:
-        for c in children.get(todo.pop(), []):
-            out.add(c)
-            todo.append(c)
-    return out
-
-
-def _alive(pid: int) -> bool:
-    try:
-        return (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
-    except (OSError, IndexError):
-        return False
-
-
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_pool_workers_exit_when_the_run_is_killed_alone(manifest, tmp_path):
     """SIGKILL to the command only (not its process group, as `kill -9 PID` does): the pool's
@@ -440,7 +415,7 @@ def test_pool_workers_exit_when_the_run_is_killed_alone(manifest, tmp_path):
         for text in proc.stdout:
             if json.loads(text)["event"] == "object":
                 break
-        family = _descendants(proc.pid)
+        family = descendants(proc.pid)
         assert len(family) >= 2, family  # the forkserver and at least one worker
     finally:
         proc.kill()
@@ -448,7 +423,7 @@ def test_pool_workers_exit_when_the_run_is_killed_alone(manifest, tmp_path):
         proc.stdout.close()
     try:
         for _ in range(200):
-            left = {p for p in family if _alive(p)}
+            left = {p for p in family if alive(p)}
             if not left:
                 break
             time.sleep(0.1)

@@ -21,6 +21,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 import trimesh
+from _processes import alive, descendants, graspq
 from _service_server import MESHES, REPO
 
 from graspq import __version__
@@ -39,35 +40,6 @@ def _synth_manifest(path: Path) -> Path:
     return _write(path, [{"id": name.split(".")[0], "mesh": str(MESHES / name), "units": units,
                           "synthesize": {"gripper": {"type": "parallel_jaw"}, "count": 3, "seed": i}}
                          for i, (name, units) in enumerate(SYNTH)])
-
-
-def graspq(*args: str, env: dict | None = None, timeout: float = 300) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "graspq.cli", *args], cwd=REPO, capture_output=True,
-                          text=True, timeout=timeout, env={**os.environ, **(env or {})})
-
-
-def _descendants(pid: int) -> set[int]:
-    children: dict[int, list[int]] = {}
-    for d in Path("/proc").iterdir():
-        if d.name.isdigit():
-            try:
-                ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
-            except (OSError, IndexError, ValueError):
-                continue
-            children.setdefault(ppid, []).append(int(d.name))
-    out, todo = set(), [pid]
-    while todo:
-        for c in children.get(todo.pop(), []):
-            out.add(c)
-            todo.append(c)
-    return out
-
-
-def _alive(pid: int) -> bool:
-    try:
-        return (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
-    except (OSError, IndexError):
-        return False
 
 
 # ----------------------------------------------------------------------------- interruption
@@ -90,7 +62,7 @@ def test_interrupted_run_stops_cleanly_and_resumes(tmp_path, signum, to_group):
         for text in proc.stdout:
             if json.loads(text)["event"] == "object":
                 break
-        family = _descendants(proc.pid)
+        family = descendants(proc.pid)
         assert family, "the pool runs"
         os.killpg(proc.pid, signum) if to_group else os.kill(proc.pid, signum)
         rest, err = proc.communicate(timeout=60)
@@ -113,7 +85,7 @@ def test_interrupted_run_stops_cleanly_and_resumes(tmp_path, signum, to_group):
     assert pq.read_table(out / GRASPS).num_rows == summary["grasps"]["rows_in_output"] > 0
     assert json.loads(rest.splitlines()[-1])["event"] == "done"  # the JSON progress is closed too
     for _ in range(100):
-        left = {p for p in family if _alive(p)}
+        left = {p for p in family if alive(p)}
         if not left:
             break
         time.sleep(0.1)
