@@ -117,8 +117,10 @@ def synthesize_parallel_jaw(mesh: trimesh.Trimesh, center, torque_scale: float, 
     when valid, the nominal epsilon_l1 of its patch contacts; this stops once
     ``preselect * count`` valid poses that are force closed (epsilon_l1 > 0) and distinct
     (:mod:`meshes.distinct`: patch centroids at least ``separation.distance`` apart, or
-    approaches ``separation.approach_angle`` apart) are found. Of each group of
-    duplicates the best by nominal epsilon_l1 is a candidate; the candidates get the
+    approaches ``separation.approach_angle`` apart) are found (for a task metric:
+    ``preselect * count`` poses with at least ``count`` distinct among them; it looks
+    further when its own suppression leaves fewer). Without a task metric, of each group
+    of duplicates the best by nominal epsilon_l1 is a candidate; the candidates get the
     pose-level robust statistics (:func:`meshes.robust.robust_jaw_quality`), and
     the ranking metric picks the final ``count``; a task metric (``gravity_resistance``,
     ``max_disturbance``, ``perturbation_closure``) is computed for those candidates with
@@ -183,6 +185,7 @@ def synthesize_parallel_jaw(mesh: trimesh.Trimesh, center, torque_scale: float, 
                                   cone_edges, seed, checker, contacts_per_jaw=contacts_per_jaw)
 
     rq = task_value = None
+    known: dict[int, float] = {}  # the task metric of each pose it was computed for, across rounds
     while True:
         collect()
         if total == 0:  # every pose of every line is invalid or not closed
@@ -200,12 +203,15 @@ def synthesize_parallel_jaw(mesh: trimesh.Trimesh, center, torque_scale: float, 
         # the best poses by epsilon_l1 and enough distinct ones, ranked by the task metric
         order = np.concatenate([by_eps[:wanted], order])
         order = order[np.sort(np.unique(order, return_index=True)[1])]
-        t, contour = task_inputs(mesh, [metric], task, gripper, np.repeat([0, 1], contacts_per_jaw),
-                                 patches.settle[order])
-        ev = contact_evaluation(mesh, positions[order], normals[order], [metric], center, torque_scale,
-                                friction, "hard", constant_torsion(0.0), None, cone_edges, seed, task=t,
-                                contour=contour)
-        values = np.asarray(ev.value(metric), float)
+        todo = np.array([i for i in order if i not in known], dtype=int)
+        if len(todo):
+            t, contour = task_inputs(mesh, [metric], task, gripper, np.repeat([0, 1], contacts_per_jaw),
+                                     patches.settle[todo])
+            ev = contact_evaluation(mesh, positions[todo], normals[todo], [metric], center, torque_scale,
+                                    friction, "hard", constant_torsion(0.0), None, cone_edges, seed, task=t,
+                                    contour=contour)
+            known.update(zip(todo.tolist(), np.asarray(ev.value(metric), float).tolist()))
+        values = np.array([known[i] for i in order])
         final = distinct_first(best_first(metric, values), patches.centroid[order], grasps.approach[order],
                                separation, limit=count)
         if len(final) >= count or start >= len(lines):
