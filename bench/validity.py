@@ -74,20 +74,23 @@ def roc_auc(score: np.ndarray, success: np.ndarray) -> float:
     return float(u / (n1 * n0))
 
 
-def auc_difference_interval(values: dict, success: list, metric: str, baseline: str,
-                            rounds: int = 2000, seed: int = 0) -> list[float]:
-    """95 % interval of pooled AUC(metric) - AUC(baseline): a paired bootstrap, the
-    candidates resampled with replacement within each object (``values[m]`` and
-    ``success`` are lists with one array per object)."""
+def auc_difference_intervals(values: dict, success: list, baseline: str,
+                             rounds: int = 2000, seed: int = 0) -> dict[str, list[float]]:
+    """95 % interval of pooled AUC(m) - AUC(baseline) for every other metric m: a paired
+    bootstrap, the candidates resampled with replacement within each object (``values[m]``
+    and ``success`` are lists with one array per object); every metric sees the same
+    resamples."""
     rng = np.random.default_rng(seed)
-    diffs = []
+    others = [m for m in values if m != baseline]
+    diffs: dict[str, list[float]] = {m: [] for m in others}
     for _ in range(rounds):
         pick = [rng.integers(len(s), size=len(s)) for s in success]
         ok = np.concatenate([s[i] for s, i in zip(success, pick)])
-        a = roc_auc(np.concatenate([v[i] for v, i in zip(values[metric], pick)]), ok)
-        b = roc_auc(np.concatenate([v[i] for v, i in zip(values[baseline], pick)]), ok)
-        diffs.append(a - b)
-    return [round(float(q), 4) for q in np.percentile(diffs, [2.5, 97.5])]
+        auc = {m: roc_auc(np.concatenate([v[i] for v, i in zip(values[m], pick)]), ok)
+               for m in [baseline, *others]}
+        for m in others:
+            diffs[m].append(auc[m] - auc[baseline])
+    return {m: [round(float(q), 4) for q in np.percentile(d, [2.5, 97.5])] for m, d in diffs.items()}
 
 
 def candidates(lm, gripper, friction: float, cap: int, seed: int):
@@ -242,9 +245,8 @@ def main(argv=None) -> int:
                    "auc": {m: roc_auc(np.concatenate(pooled_values[m]), success) for m in METRICS},
                    "top10_success_rate": round(float(np.mean(top)), 4) if top else None,
                    # is another metric's pooled AUC really better than the default's?
-                   "auc_minus_default_95": {m: auc_difference_interval(pooled_values, pooled_success, m,
-                                                                        DEFAULT_METRIC)
-                                            for m in METRICS if m != DEFAULT_METRIC}},
+                   "auc_minus_default_95": auc_difference_intervals(pooled_values, pooled_success,
+                                                                    DEFAULT_METRIC)},
         "seconds": round(time.perf_counter() - t0, 1),
         "machine": {"python": platform.python_version(), "nproc": os.cpu_count(),
                     "platform": platform.platform()},
