@@ -81,9 +81,12 @@ class Closure(BaseModel):
 
 
 class Interval(BaseModel):
-    lower: float | None = Field(None, description="epsilon_l1 with the inscribed pyramid (lower bound).")
-    upper: float | None = Field(None, description="epsilon_l1 with the circumscribed pyramid (upper bound).")
-    cone_edges: int | None = Field(None, description="Pyramid edges at which the bracket stopped.")
+    lower: float | None = Field(None, description="A lower bound on the exact-cone epsilon_l1: epsilon of a hull of "
+                                "exact-cone wrenches (the inscribed pyramid's, refined by support points).")
+    upper: float | None = Field(None, description="An upper bound: the exact cones' least support along that hull's "
+                                "facet normals (the circumscribed pyramid's epsilon when the inscribed one is not closed).")
+    cone_edges: int | None = Field(None, description="Pyramid edges the bracket started from (or, bracketed by "
+                                   "pyramids, stopped at).")
     converged: bool | None = Field(None, description="Relative gap at most 1%.")
 
 

@@ -11,12 +11,12 @@ from .closure import ClosureResult, force_closure_exact, force_closure_linear, f
 from .cones import friction_cone_edges, frictionless_wrenches, primitive_wrenches
 from .contacts import ContactModel, Grasp, contact_frames, make_grasp, wrench_basis
 from .forces import ForceResult, internal_force_basis, optimal_forces
+from .exact_cone import exact_cone_epsilon
 from .grasp_map import grasp_map, grasp_matrix_measures, grasp_rank, null_space_basis, numerical_rank
 from .quality import (
     delta_from_volume,
     epsilon_l1,
     epsilon_linf,
-    exact_cone_epsilon,
     signed_epsilon_l1,
     wrench_space_quality,
 )

@@ -11,6 +11,8 @@ plane the friction cone has exactly two edges ``n +- mu t`` and no linearisation
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from graspq.errors import InvalidInput
@@ -65,26 +67,83 @@ def primitive_wrenches(grasp: Grasp, m: int = DEFAULTS.cone_edges, pyramid: str 
     adds torsion ``+- gamma_i n_i / rho`` to each edge (2m wrenches); a frictionless
     contact contributes its normal wrench only. Columns are ordered contact by
     contact. Shapes: ``(D, M)`` for one grasp or ``(N, D, M)`` for a batch.
+
+    >>> from graspq.solvers import make_grasp
+    >>> g = make_grasp([[0.0, 0, 1]], [[0.0, 0, -1]], friction=0.5, torque_scale=2.0)
+    >>> primitive_wrenches(g, m=4)[:, 0].round(12)  # f = -z + 0.5 t1 at p = (0, 0, 1), over rho = 2
+    array([ 0.5 ,  0.  , -1.  ,  0.  ,  0.25,  0.  ])
     """
+    if grasp.dim == 3:
+        return grasp.unbatch(_wrenches_3d(grasp, m, pyramid))
     T = contact_wrench_maps(grasp)  # (N, k, D, D)
-    dim = grasp.dim
     N = grasp.batch_size
     blocks = []
     for i, model in enumerate(grasp.models):
-        Ti = T[:, i]
         if model is ContactModel.FRICTIONLESS:
-            local = np.zeros((N, 1, grasp.wrench_dim))
-            local[:, 0, dim - 1] = 1.0  # the normal force coordinate
+            local = np.zeros((N, 1, 3))
+            local[:, 0, 1] = 1.0  # the normal force coordinate
         else:
-            edges = friction_cone_edges(grasp.friction[:, i], m, pyramid, dim)  # (N, m, dim)
-            local = np.zeros(edges.shape[:2] + (grasp.wrench_dim,))
-            local[..., :dim] = edges
-            if model is ContactModel.SOFT:
-                twist = np.zeros_like(local)
-                twist[..., 5] = grasp.torsion[:, i, None]
-                local = np.concatenate([local + twist, local - twist], axis=1)
-        blocks.append(np.einsum("nab,nmb->nam", Ti, local))
+            edges = friction_cone_edges(grasp.friction[:, i], m, pyramid, 2)  # (N, 2, 2)
+            local = np.zeros(edges.shape[:2] + (3,))
+            local[..., :2] = edges
+        blocks.append(np.einsum("nab,nmb->nam", T[:, i], local))
     return grasp.unbatch(np.concatenate(blocks, axis=-1))
+
+
+@lru_cache(maxsize=64)
+def _unit_circle(m: int, pyramid: str) -> tuple[np.ndarray, np.ndarray]:
+    """cos a_j and sin a_j of the m pyramid edges, scaled for the pyramid (read-only)."""
+    if pyramid not in PYRAMIDS:
+        raise InvalidInput("pyramid", "unknown_pyramid", f"must be one of {PYRAMIDS}, got {pyramid!r}")
+    if not isinstance(m, (int, np.integer)) or m < 3:
+        raise InvalidInput("m", "out_of_range", f"a 3-D friction pyramid needs an integer of at least 3 edges, got {m!r}")
+    a = 2.0 * np.pi * np.arange(m) / m
+    r = 1.0 / np.cos(np.pi / m) if pyramid == "circumscribed" else 1.0
+    c, s = r * np.cos(a), r * np.sin(a)
+    c.flags.writeable = s.flags.writeable = False
+    return c, s
+
+
+def _cross_into(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    """``out = a x b`` over broadcast leading axes, written into ``out`` (..., 3)."""
+    ax, ay, az = a[..., 0], a[..., 1], a[..., 2]
+    bx, by, bz = b[..., 0], b[..., 1], b[..., 2]
+    np.subtract(ay * bz, az * by, out=out[..., 0])
+    np.subtract(az * bx, ax * bz, out=out[..., 1])
+    np.subtract(ax * by, ay * bx, out=out[..., 2])
+
+
+def _wrenches_3d(grasp: Grasp, m: int, pyramid: str) -> np.ndarray:
+    """(N, 6, M) primitive wrenches in 3-D, written out from the contact frames' columns
+    (t1, t2, n) instead of through 6x6 wrench transforms: the same numbers with a few
+    array operations for one grasp or many (a single call's cost is these calls)."""
+    c, s = _unit_circle(m, pyramid)
+    R = grasp.frames  # (N, k, 3, 3), columns t1, t2, n
+    mu = grasp.friction[..., None, None]  # (N, k, 1, 1)
+    # f_ij = n_i + mu_i (cos a_j t1_i + sin a_j t2_i): (N, k, m, 3)
+    N, k = grasp.batch_size, grasp.num_contacts
+    edges = np.empty((N, k, m, 6))
+    F = edges[..., :3]
+    np.add(R[..., None, :, 2], mu * (c[:, None] * R[..., None, :, 0] + s[:, None] * R[..., None, :, 1]), out=F)
+    rel = (grasp.positions - grasp.center[:, None, :]) / grasp.torque_scale[:, None, None]  # (p - c) / rho
+    _cross_into(rel[..., None, :], F, edges[..., 3:])
+    inv_rho = (1.0 / grasp.torque_scale)[:, None, None, None]
+    if all(model is ContactModel.HARD for model in grasp.models):
+        return edges.reshape(N, k * m, 6).transpose(0, 2, 1)
+    blocks = []
+    for i, model in enumerate(grasp.models):
+        if model is ContactModel.HARD:
+            blocks.append(edges[:, i])
+        elif model is ContactModel.FRICTIONLESS:
+            n = R[:, i, :, 2]
+            blocks.append(np.concatenate([n, np.cross(rel[:, i], n)], axis=-1)[:, None])
+        else:  # soft: torsion +- gamma n / rho on every edge, the + edges first
+            twist = (grasp.torsion[:, i, None] * R[:, i, :, 2] * inv_rho[:, 0, 0])[:, None]  # (N, 1, 3)
+            plus, minus = edges[:, i].copy(), edges[:, i].copy()
+            plus[..., 3:] += twist
+            minus[..., 3:] -= twist
+            blocks.append(np.concatenate([plus, minus], axis=1))
+    return np.concatenate(blocks, axis=1).transpose(0, 2, 1)
 
 
 def frictionless_wrenches(grasp: Grasp) -> np.ndarray:

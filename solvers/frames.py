@@ -20,8 +20,6 @@ a half-space ``u' . w' <= h'`` is ``(A^T u') . w <= h'``.
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 
 from .contacts import Grasp
@@ -76,7 +74,9 @@ def conditioned(grasp: Grasp) -> tuple[Grasp, np.ndarray]:
     wrenches there: ``w' = A w``. Everything else (contacts, cones, models) is unchanged."""
     center, scale = conditioned_frame(grasp.positions)
     A = frame_change(grasp.dim, grasp.center, grasp.torque_scale, center, scale)
-    return dataclasses.replace(grasp, center=center, torque_scale=scale), A
+    framed = Grasp(grasp.positions, grasp.normals, grasp.frames, grasp.friction, grasp.torsion, grasp.models,
+                   center, scale, grasp.single)
+    return framed, A
 
 
 def covector_back(A: np.ndarray, u) -> tuple[np.ndarray, np.ndarray]:

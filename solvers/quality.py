@@ -14,8 +14,7 @@
   so the direction does not jump at the closure boundary.
 * volume of the GWS and ``delta``, the radius of the D-ball with the same volume.
 * epsilon and volume of the projections on force space and on torque space.
-* ``exact_cone_epsilon``: the exact-cone epsilon_l1 bracketed by the inscribed (lower)
-  and circumscribed (upper) pyramids, m doubled until the relative gap is small.
+* the exact-cone epsilon_l1 is bracketed in :mod:`solvers.exact_cone`.
 
 Batch first: all grasps' wrenches are built by numpy at once, the grasps that are
 certainly not force closed are removed by exact vectorised separation tests (and an
@@ -34,6 +33,7 @@ wrenches about c over rho, without the cancellation of a hull taken there when c
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from math import gamma as gamma_fn, pi
 
 import numpy as np
@@ -98,16 +98,30 @@ def certainly_not_closed(W: np.ndarray) -> np.ndarray:
     """
     W = _batch(W)
     N, D, M = W.shape
-    out = numerical_rank(W) < D
-    out |= ((W >= 0).all(axis=2) | (W <= 0).all(axis=2)).any(axis=1)
     f = 3 if D == 6 else 2
-    centroid = W.mean(axis=2)
-    candidates = [centroid, centroid.copy(), centroid.copy()]
-    candidates[1][:, f:] = 0.0
-    candidates[2][:, :f] = 0.0
-    for d in candidates:
-        nonzero = np.linalg.norm(d, axis=1) > 0
-        out |= nonzero & (np.einsum("nd,ndm->nm", d, W) >= 0).all(axis=1)
+    centroid = W.mean(axis=2)  # (N, D)
+    # every direction at once: +-e_i, then the centroid and its force and torque parts
+    dirs = np.concatenate([np.broadcast_to(_signed_axes(D), (N, 2 * D, D)),
+                           (centroid[:, None, :] * _part_masks(D, f))], axis=1)
+    proj = np.einsum("nkd,ndm->nkm", dirs, W)
+    separating = (proj >= 0).all(axis=2) & dirs.any(axis=2)
+    return (numerical_rank(W) < D) | separating.any(axis=1)
+
+
+@lru_cache(maxsize=8)
+def _signed_axes(D: int) -> np.ndarray:
+    out = np.vstack([np.eye(D), -np.eye(D)])
+    out.flags.writeable = False
+    return out
+
+
+@lru_cache(maxsize=8)
+def _part_masks(D: int, f: int) -> np.ndarray:
+    """(3, D): all of a wrench, its force part, its torque part."""
+    out = np.ones((3, D))
+    out[1, f:] = 0.0
+    out[2, :f] = 0.0
+    out.flags.writeable = False
     return out
 
 
@@ -196,7 +210,10 @@ def expanding_subset(Wg: np.ndarray, backend: str = "qhull", rtol: float = 1e-12
             best_upper = min(best_upper, float((h_p * scale).min()))
             if best_upper - lower <= rtol * max(1.0, own) * scale[near]:
                 return lower, _normal(f, frame, near), chosen
-        grow = (offsets < best_upper) & (h_p > f.offsets + rtol * max(1.0, abs(own)))
+        supported = h_p <= f.offsets + rtol * max(1.0, abs(own))
+        if lower <= 0 and (supported & (f.offsets <= 0)).any():
+            return 0.0, None, chosen  # a facet of P with the origin outside it: not closed
+        grow = (offsets < best_upper) & ~supported
         new = j[grow][~chosen[j[grow]]]
         if new.size == 0:
             return (lower, _normal(f, frame, near), chosen) if lower > 0 else (0.0, None, chosen)
@@ -529,115 +546,3 @@ def wrench_space_quality(grasp: Grasp, m: int = DEFAULTS.cone_edges, pyramid: st
             setattr(result, f"epsilon_{name}", u(np.array([max(x.epsilon(), 0.0) for x in fs])))
             setattr(result, f"volume_{name}", u(np.array([x.volume if x.full else 0.0 for x in fs])))
     return result
-
-
-@dataclass
-class ExactConeBounds:
-    lower: np.ndarray
-    upper: np.ndarray
-    edges: np.ndarray  # m at which the bounds were taken
-    converged: np.ndarray
-
-
-def exact_cone_epsilon(grasp: Grasp, rel_gap: float = 0.01, m0: int = DEFAULTS.cone_edges,
-                       m_max: int = LIMITS.cone_edges[1],
-                       max_wrenches: int = 512, backend: str = "qhull") -> ExactConeBounds:
-    """Bracket the exact-cone epsilon_l1 between inscribed and circumscribed pyramids.
-
-    The inscribed m-pyramid lies inside the exact cone and the circumscribed one
-    (edges scaled by 1/cos(pi/m)) contains it, so their GWSs nest and
-    ``lower <= eps_exact <= upper``. m doubles from m0 until
-    ``upper - lower <= rel_gap * upper``, or until the next m would pass ``m_max`` or
-    give a grasp more than ``max_wrenches`` primitive wrenches (the hull's cost grows
-    fast with them); ``converged`` says which. Inscribed pyramids nest as m doubles,
-    circumscribed ones do not, so the bounds kept are the best over the m tried.
-    """
-    from .cones import contact_wrench_counts
-
-    if not (np.isfinite(rel_gap) and rel_gap >= 0):
-        raise InvalidInput("rel_gap", "out_of_range", "must be a non-negative number")
-    if not (isinstance(m0, (int, np.integer)) and 3 <= m0 <= m_max):
-        raise InvalidInput("m0", "out_of_range", f"must be an integer from 3 to m_max ({m_max})")
-    N = grasp.batch_size
-    lower, upper = np.zeros(N), np.full(N, np.inf)
-    edges = np.full(N, m0)
-    done = np.zeros(N, bool)
-    m = m0
-    todo = np.arange(N)
-    starts: list = [None] * N  # per grasp: the inscribed hull loop's final subset at m
-    closed = np.zeros(N, bool)  # inscribed pyramids closed at some m (then at every finer m)
-    structured = backend == "qhull" and _two_soft_fingers(grasp)
-    while todo.size:
-        sub = grasp.select(todo)
-        if structured:
-            lo = np.atleast_1d(epsilon_l1(sub, m, "inscribed", backend))
-            hi = np.atleast_1d(epsilon_l1(sub, m, "circumscribed", backend))
-        else:
-            lo, hi, masks = _pyramid_bracket(sub, m, backend, [starts[g] for g in todo], closed[todo])
-            for g, mask in zip(todo, masks):
-                starts[g] = None if mask is None or grasp.dim == 2 else _finer_mask(mask, grasp.models, m)
-            closed[todo] |= lo > 0
-        lower[todo] = np.maximum(lower[todo], lo)
-        upper[todo] = np.minimum(upper[todo], hi)
-        edges[todo] = m
-        ok = (upper[todo] - lower[todo]) <= rel_gap * upper[todo] + 1e-15
-        if grasp.dim == 2:
-            ok[:] = True  # planar cones are exact with two edges
-        done[todo[ok]] = True
-        todo = todo[~ok]
-        m *= 2
-        if m > m_max or sum(contact_wrench_counts(grasp.models, m, grasp.dim)) > max_wrenches:
-            break
-    u = grasp.unbatch
-    return ExactConeBounds(u(lower), u(upper), u(edges), u(done))
-
-
-def _pyramid_bracket(grasp: Grasp, m: int, backend: str, starts: list, closed: np.ndarray):
-    """epsilon_l1 of the inscribed (lo) and circumscribed (hi) m-pyramids of each grasp,
-    and the inscribed hull loops' final subsets (masks, None where not closed).
-
-    The work of one is reused for the other and for the next m: the inscribed loop starts
-    from ``starts`` (the previous m's final subset, mapped onto these edges); the
-    circumscribed edges are the inscribed ones scaled out, so its loop starts from the
-    inscribed final subset; screening is skipped where a coarser inscribed pyramid was
-    ``closed`` already (the inscribed pyramids nest) and, for the circumscribed pyramid,
-    where the inscribed one is closed (it contains it).
-    """
-    Wi, A = framed_wrenches(grasp, m, "inscribed")
-    Wc, _ = framed_wrenches(grasp, m, "circumscribed")
-    N = len(Wi)
-    lo, hi = np.zeros(N), np.zeros(N)
-    masks: list = [None] * N
-    for g in _screened_unless(Wi, closed):
-        lo[g], _, masks[g] = nearest_facet(Wi[g], backend, start=starts[g], edges=m, frame=A[g])
-    closed_i = lo > 0
-    for g in _screened_unless(Wc, closed_i):
-        hi[g], _, _ = nearest_facet(Wc[g], backend, start=masks[g] if closed_i[g] else None, edges=m,
-                                    frame=A[g])
-    return lo, hi, [mask if c else None for mask, c in zip(masks, closed_i)]
-
-
-def _screened_unless(W: np.ndarray, known_closed: np.ndarray) -> np.ndarray:
-    """The sets known closed and those of the rest that pass screening, in order."""
-    rest = np.flatnonzero(~known_closed)
-    passed = rest[screened(W[rest])] if rest.size else rest
-    return np.sort(np.concatenate([np.flatnonzero(known_closed), passed]))
-
-
-def _finer_mask(mask: np.ndarray, models, m: int) -> np.ndarray:
-    """A mask of the m-pyramid wrenches as a mask of the 2m-pyramid ones: edge j of m is
-    edge 2j of 2m (a soft contact has two runs of m edges, +- torsion; a frictionless
-    contact its one normal wrench)."""
-    from .cones import contact_wrench_counts
-
-    out, start = [], 0
-    for c in contact_wrench_counts(models, m, 3):
-        block = mask[start:start + c]
-        start += c
-        if c == 1:
-            out.append(block)
-            continue
-        finer = np.zeros((c // m, 2 * m), bool)
-        finer[:, ::2] = block.reshape(-1, m)
-        out.append(finer.ravel())
-    return np.concatenate(out)

@@ -23,11 +23,11 @@ def skew(w: np.ndarray) -> np.ndarray:
            [-2.,  1.,  0.]])
     """
     w = np.asarray(w, dtype=float)
-    z = np.zeros(w.shape[:-1])
+    S = np.zeros(w.shape[:-1] + (3, 3))
     x, y, t = w[..., 0], w[..., 1], w[..., 2]
-    return np.stack(
-        [np.stack([z, -t, y], -1), np.stack([t, z, -x], -1), np.stack([-y, x, z], -1)], -2
-    )
+    S[..., 0, 1], S[..., 0, 2], S[..., 1, 2] = -t, y, -x
+    S[..., 1, 0], S[..., 2, 0], S[..., 2, 1] = t, -y, x
+    return S
 
 
 def cross2(p: np.ndarray, f: np.ndarray) -> np.ndarray:

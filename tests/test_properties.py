@@ -16,7 +16,7 @@ from hypothesis.extra import numpy as hnp
 
 from graspq import solvers
 from graspq.solvers.cones import cone_support_min
-from graspq.solvers.quality import exact_cone_epsilon
+from graspq.solvers.exact_cone import exact_cone_epsilon
 
 from conftest import (
     GraspSpec,
@@ -188,9 +188,13 @@ def test_exact_cone_epsilon_brackets(spec, rel_gap):
     assert b.lower >= float(solvers.epsilon_l1(g, m=8, pyramid="inscribed")) - EPS_TOL
     if b.converged:
         assert b.upper - b.lower <= rel_gap * b.upper + 1e-12
+    # an independent bracket: the exact cones lie between the 64-edge pyramids (0.1 % apart)
+    assert b.lower <= float(solvers.epsilon_l1(g, m=64, pyramid="circumscribed")) + EPS_TOL
+    assert b.upper >= float(solvers.epsilon_l1(g, m=64, pyramid="inscribed")) - EPS_TOL
     m = int(b.edges)
-    assert b.lower == pytest.approx(float(solvers.epsilon_l1(g, m=m, pyramid="inscribed")), abs=1e-12)
-    assert b.upper == pytest.approx(float(solvers.epsilon_l1(g, m=m, pyramid="circumscribed")), abs=1e-12)
+    if b.lower == 0 or g.dim == 2:  # bracketed by the pyramids themselves at m
+        assert b.lower == pytest.approx(float(solvers.epsilon_l1(g, m=m, pyramid="inscribed")), abs=1e-12)
+        assert b.upper == pytest.approx(float(solvers.epsilon_l1(g, m=m, pyramid="circumscribed")), abs=1e-12)
     # the exact cones sit between the pyramids, so exact force closure agrees with the bracket
     x = solvers.force_closure_exact(g)
     if b.lower > 1e-6:
@@ -560,3 +564,23 @@ def test_zero_friction_hard_contacts_force_like_frictionless_ones(cone):
     assert res.status == "optimal", res.status
     assert res.normal_forces.min() >= -1e-7, f"pulling normal forces {res.normal_forces}"
     assert res.objective_value == pytest.approx(ref.objective_value, abs=1e-6)
+
+
+@pytest.mark.parametrize("model", ["hard", "soft"])
+def test_exact_cone_bracket_is_refined_from_the_inscribed_pyramid(model):
+    # grasps closed by the 8-pyramids: the bracket is refined there (no doubling of m) to
+    # a gap of 0.2 %, and the 128-edge pyramids (0.03 % apart) agree with it
+    rng = np.random.default_rng(11)
+    p = rng.normal(size=(12, 4, 3))
+    p /= np.linalg.norm(p, axis=-1, keepdims=True)
+    g = solvers.make_grasp(0.05 * p, -p, friction=0.6, model=model, torsional_friction=0.01)
+    g = g.select(np.flatnonzero(solvers.epsilon_l1(g, 8) > 0))
+    assert g.batch_size >= 3
+    b = exact_cone_epsilon(g, rel_gap=0.002)
+    ins8 = solvers.epsilon_l1(g, 8, "inscribed")
+    ins128 = solvers.epsilon_l1(g, 128, "inscribed")
+    circ128 = solvers.epsilon_l1(g, 128, "circumscribed")
+    assert b.converged.all() and (b.edges == 8).all()
+    assert (b.upper - b.lower <= 0.002 * b.upper + 1e-15).all()
+    assert (b.lower >= ins8 - EPS_TOL).all() and (b.lower > ins8).any()  # the refinement tightens it
+    assert (b.lower <= circ128 + EPS_TOL).all() and (b.upper >= ins128 - EPS_TOL).all()
