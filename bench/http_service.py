@@ -5,8 +5,11 @@ for ``--duration`` seconds per concurrency level from two load generators in tur
 httpx clients, in Python, whose own cost is part of what they measure and which share the
 server's two cores; and wrk, in C, when installed: ``apt-get install wrk``), and times the
 same computation in-process (``service.domain.quality`` on the same validated requests), so
-the ratio shows what HTTP, JSON and validation add. Prints JSON and writes
-bench/results/http.json.
+the ratio shows what HTTP, JSON and validation add. It also reads the server's own
+compute time from each answer (``timings_ms.total``) and times the direct call
+(``make_grasp`` and the measures, no request model): the planner's path is HTTP p50
+over that compute (wrk, concurrency 1; target 1.3x) and that compute over the direct
+call (target 1.1x). Prints JSON and writes bench/results/http.json.
 
 Two workloads of 4 hard contacts (mu = 0.5, m = 8), each request asking for force closure
 and epsilon_l1:
@@ -151,6 +154,44 @@ def in_process(bodies: list[dict], duration: float) -> dict:
     return stats(latencies, time.perf_counter() - t0, 0)
 
 
+def server_compute(url: str, bodies: list[dict], requests: int = 400) -> dict:
+    """The server's own compute time (``timings_ms.total`` of each answer: input pipeline
+    and measures), from sequential requests, as a latency summary."""
+    totals = []
+    with httpx.Client(base_url=url, timeout=30) as client:
+        for i in range(requests + 20):
+            r = client.post("/v1/quality", json=bodies[i % len(bodies)])
+            r.raise_for_status()
+            if i >= 20:  # the first ones warm up
+                totals.append(r.json()["timings_ms"]["total"] / 1e3)
+    return stats(totals, sum(totals), 0)
+
+
+def direct(bodies: list[dict], duration: float) -> dict:
+    """The same computation called directly in-process: ``make_grasp`` on the request's
+    arrays and the measures (no request model, no input pipeline, no JSON)."""
+    from graspq.api.measures import quality_measures
+    from graspq.limits import DEFAULTS
+    from graspq.solvers import make_grasp
+
+    def call(body):
+        P = np.array([c["position"] for c in body["contacts"]], float)
+        N = np.array([c["normal"] for c in body["contacts"]], float)
+        g = make_grasp(P, N, center=body["center"], torque_scale=body["torque_scale"])
+        return quality_measures(g, DEFAULTS.cone_edges, set(body.get("metrics") or S.DEFAULT_QUALITY_METRICS))
+
+    for body in bodies[:20]:
+        call(body)
+    latencies = []
+    t_end = time.perf_counter() + duration
+    t0 = time.perf_counter()
+    while time.perf_counter() < t_end:
+        t = time.perf_counter()
+        call(bodies[len(latencies) % len(bodies)])
+        latencies.append(time.perf_counter() - t)
+    return stats(latencies, time.perf_counter() - t0, 0)
+
+
 def workload(name: str, metrics: list[str] | None) -> list[dict]:
     if name == "cube":
         bodies = [{"contacts": CUBE_CONTACTS, "torque_scale": 0.0866, "center": [0, 0, 0]}]
@@ -164,10 +205,13 @@ def workload(name: str, metrics: list[str] | None) -> list[dict]:
     return bodies
 
 
-def summary(http: dict, local: dict) -> dict:
+def summary(http: dict, local: dict, compute: dict | None = None) -> dict:
     c1, c8 = http["concurrency_1"], http["concurrency_8"]
+    over_compute = {} if compute is None else {
+        "ratio_p50_http_c1_over_server_compute": round(c1["p50_ms"] / compute["p50_ms"], 2)}
     return {
         "http": http,
+        **over_compute,
         "ratio_p50_http_c1_over_in_process": round(c1["p50_ms"] / local["p50_ms"], 2),
         "ratio_throughput_in_process_over_http_c1": round(local["throughput_rps"] / c1["throughput_rps"], 2),
         "ratio_throughput_http_c8_over_in_process": round(c8["throughput_rps"] / local["throughput_rps"], 2),
@@ -176,8 +220,18 @@ def summary(http: dict, local: dict) -> dict:
     }
 
 
-def _with_local(by_client: dict, local: dict) -> dict:
-    return {"in_process": local, "clients": {c: summary(h, local) for c, h in by_client.items()}}
+def _with_local(by_client: dict, local: dict, compute: dict, call: dict) -> dict:
+    """The HTTP figures against the in-process ones; the targets of the planner's path:
+    p50 over HTTP (wrk, concurrency 1) <= 1.3x the server's own compute, and that compute
+    <= 1.1x the direct call."""
+    clients = {c: summary(h, local, compute) for c, h in by_client.items()}
+    ratio = round(compute["p50_ms"] / call["p50_ms"], 2)
+    out = {"in_process": local, "server_compute": compute, "direct_call": call,
+           "ratio_p50_server_compute_over_direct_call": ratio,
+           "targets": {"server_compute_le_1_1x_direct_call": ratio <= 1.1}, "clients": clients}
+    if "wrk" in clients:
+        out["targets"]["wrk_c1_p50_le_1_3x_server_compute"] = clients["wrk"]["ratio_p50_http_c1_over_server_compute"] <= 1.3
+    return out
 
 
 def main() -> int:
@@ -201,8 +255,10 @@ def main() -> int:
     if "wrk" in clients and shutil.which("wrk") is None:
         print("wrk is not installed (apt-get install wrk): httpx only", file=sys.stderr)
         clients.remove("wrk")
+    compute: dict = {}
     with _server.running_server(args.workers) as (url, _):
         for name, bodies in loads.items():
+            compute[name] = server_compute(url, bodies)
             for client in clients:
                 run = (lambda c: asyncio.run(drive(url, bodies, c, args.duration))) if client == "httpx" \
                     else (lambda c: drive_wrk(url, bodies, c, args.duration))
@@ -213,7 +269,9 @@ def main() -> int:
         "run": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "cpus": os.cpu_count(),
         "cpu": platform.processor() or platform.machine(), "server_workers": args.workers,
         "duration_s": args.duration,
-        "workloads": {name: {"grasps": len(bodies), **_with_local(http[name], in_process(bodies, args.duration))}
+        "workloads": {name: {"grasps": len(bodies),
+                             **_with_local(http[name], in_process(bodies, args.duration), compute[name],
+                                           direct(bodies, args.duration))}
                       for name, bodies in loads.items()},
     }
     text = json.dumps(result, indent=2)
