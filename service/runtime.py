@@ -86,5 +86,5 @@ class Runtime:
             self.metrics.in_flight.dec()
 
 
-def runtime(request: Request) -> Runtime:
+async def runtime(request: Request) -> Runtime:
     return request.app.state.runtime

@@ -186,6 +186,12 @@ def hull_vertices(points: np.ndarray) -> np.ndarray:
     return points[np.sort(hull.vertices)]
 
 
+try:  # qhull itself, without what ConvexHull recomputes after every added point (volumes, neighbours)
+    from scipy.spatial._qhull import _Qhull
+except ImportError:  # a scipy without it: the public incremental ConvexHull
+    _Qhull = None
+
+
 class GrowingHull:
     """conv(points) as points are added: qhull's incremental mode without premerging
     ('Q0', the facet planes :func:`facets_qhull` gives with ``premerge=False``), so that
@@ -193,15 +199,29 @@ class GrowingHull:
     error of the incremental run falls back to hulls built from scratch (qhull's
     defaults, then joggled), which are what :func:`facets_qhull` would give.
     Volumes are not kept (NaN). Points (M, D) with D >= 2.
+
+    qhull is driven through scipy's own wrapper of it (``_Qhull``): scipy's public
+    ``ConvexHull.add_points`` also recomputes the volume, the neighbours and a
+    triangulation after every addition, which these loops never read (a fifth of their
+    time). Where that wrapper is missing or changed, the public class is used.
     """
 
     def __init__(self, points: np.ndarray):
         self.points = np.asarray(points, dtype=float)
+        self._raw = _Qhull is not None
         self._hull = self._start()
 
     def _start(self):
+        points = np.ascontiguousarray(self.points)
+        if self._raw:
+            try:
+                return _Qhull(b"i", points, b"Q0", required_options=b"", incremental=True)
+            except (QhullError, ValueError):
+                return None
+            except (TypeError, AttributeError):
+                self._raw = False  # another scipy's private signature: the public class from now on
         try:
-            return ConvexHull(self.points, incremental=True, qhull_options="Q0")
+            return ConvexHull(points, incremental=True, qhull_options="Q0")
         except (QhullError, ValueError):
             return None
 
@@ -213,7 +233,7 @@ class GrowingHull:
         try:
             if self._hull is None:
                 raise ValueError("no incremental hull")
-            self._hull.add_points(new)
+            self._hull.add_points(np.ascontiguousarray(new))
         except (QhullError, ValueError):
             if self._hull is not None:
                 self._hull.close()
@@ -221,6 +241,6 @@ class GrowingHull:
 
     def facets(self) -> Facets:
         if self._hull is not None:
-            eq = self._hull.equations
+            eq = self._hull.get_simplex_facet_array()[2] if self._raw else self._hull.equations
             return Facets(eq[:, :-1], -eq[:, -1], float("nan"), True)
         return facets_qhull(self.points, premerge=True)

@@ -316,8 +316,10 @@ def nearest_facets_screened(W: np.ndarray, backend: str = "qhull", screen: str =
 # of all of them is faster; so it is for pyramids of fewer than EXPANDING_MIN_EDGES edges
 # up to EXPANDING_MIN_WRENCHES_FEW_EDGES wrenches, beyond which 'Q0' runs on all of them
 # hit precision errors (and the default run after them) while the loop's small hulls do
-# not (measured for k = 3..16, m = 4, 8, 16: bench/core.py, single_call).
-EXPANDING_MIN_WRENCHES = 24
+# not (measured for k = 3..16, m = 4, 8, 16: bench/core.py, single_call). Three 8-edge
+# contacts (24 wrenches) are still one hull: 0.58 ms median and 0.69 ms worst against the
+# loop's 0.74 and 1.39 ms, and 2.2 ms for qhull's default run (8 closed grasps).
+EXPANDING_MIN_WRENCHES = 25
 EXPANDING_MIN_EDGES = 8
 EXPANDING_MIN_WRENCHES_FEW_EDGES = 32
 

@@ -390,3 +390,36 @@ def test_epsilon_linf_equals_epsilon_of_brute_force_minkowski_sum(case):
         expected[i] = max(hull_facets(P, "qhull").epsilon(), 0.0)
     assert (expected > 0).sum() >= N // 4  # enough closed grasps to compare
     assert_rel_close(einf, expected, "epsilon_linf vs brute-force Minkowski sum", 1e-9, 1e-10)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_growing_hull_gives_the_facet_planes_of_one_hull(seed, monkeypatch):
+    # qhull's incremental run through scipy's private wrapper, through the public
+    # ConvexHull (what is used where the wrapper is missing), and one hull from scratch:
+    # the same facet planes (their triangulations may differ), grown in three steps from
+    # a grasp's primitive wrenches
+    from graspq.solvers import hull as H
+
+    rng = np.random.default_rng(seed)
+    n = rng.normal(size=(4, 3))
+    g = solvers.make_grasp(rng.normal(size=(4, 3)), n / np.linalg.norm(n, axis=1, keepdims=True), friction=0.6)
+    P = np.asarray(solvers.primitive_wrenches(g, 8)).T
+    order = rng.permutation(len(P))
+    steps = [P[order[:12]], P[order[12:20]], P[order[20:]]]
+
+    def grown():
+        hull = H.GrowingHull(steps[0])
+        for s in steps[1:]:
+            hull.add(s)
+        return hull
+
+    def planes(f):
+        return {tuple(x) for x in np.round(np.c_[f.normals, f.offsets], 7)}
+
+    raw = grown()
+    assert raw._raw and H._Qhull is not None  # the wrapper exists in the pinned scipy
+    monkeypatch.setattr(H, "_Qhull", None)
+    public = grown()
+    assert not public._raw
+    one = planes(H.facets_qhull(P, premerge=True))
+    assert planes(raw.facets()) == planes(public.facets()) == one
