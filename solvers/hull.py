@@ -74,7 +74,8 @@ def facets_qhull(points: np.ndarray, premerge: bool = True) -> Facets:
     if not premerge:
         try:
             eq = ConvexHull(points, qhull_options="Q0").equations
-            return Facets(eq[:, :-1], -eq[:, -1], float("nan"), True)
+            if holds(eq, points):
+                return Facets(eq[:, :-1], -eq[:, -1], float("nan"), True)
         except (QhullError, ValueError):
             pass
     try:
@@ -87,6 +88,15 @@ def facets_qhull(points: np.ndarray, premerge: bool = True) -> Facets:
         hull = ConvexHull(points, qhull_options="QJ")
     eq = hull.equations  # u . x + b <= 0 inside, with |u| = 1
     return Facets(eq[:, :-1], -eq[:, -1], float(hull.volume), True)
+
+
+def holds(equations: np.ndarray, points: np.ndarray, rtol: float = 1e-9) -> bool:
+    """Every point (M, D) on the inner side of every facet plane (F, D + 1), qhull's
+    ``u . x + b <= 0``, within rounding. Without premerging ('Q0') qhull does not settle
+    every precision problem, and a run, above all an incremental one, can end with a
+    flipped facet and no error; its facets are then not taken."""
+    scale = max(float(np.abs(points).max()), 1e-300)
+    return float((points @ equations[:, :-1].T + equations[:, -1]).max()) <= rtol * scale
 
 
 def facets_enumerate(points: np.ndarray, tol: float = 1e-10) -> Facets:
@@ -242,5 +252,8 @@ class GrowingHull:
     def facets(self) -> Facets:
         if self._hull is not None:
             eq = self._hull.get_simplex_facet_array()[2] if self._raw else self._hull.equations
-            return Facets(eq[:, :-1], -eq[:, -1], float("nan"), True)
+            if holds(eq, self.points):
+                return Facets(eq[:, :-1], -eq[:, -1], float("nan"), True)
+            self._hull.close()  # a flipped facet (see holds): this run is done, the next add starts anew
+            self._hull = None
         return facets_qhull(self.points, premerge=True)

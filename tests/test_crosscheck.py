@@ -13,6 +13,7 @@ All randomness comes from numpy generators with fixed seeds.
 
 from __future__ import annotations
 
+import functools
 import itertools
 
 import numpy as np
@@ -20,7 +21,7 @@ import pytest
 from scipy.spatial import ConvexHull
 
 from graspq import solvers
-from graspq.solvers import reference
+from graspq.solvers import quality, reference
 from graspq.solvers.cones import contact_wrench_counts
 from graspq.solvers.hull import hull_facets
 from graspq.solvers.quality import minkowski_vertices
@@ -390,6 +391,28 @@ def test_epsilon_linf_equals_epsilon_of_brute_force_minkowski_sum(case):
         expected[i] = max(hull_facets(P, "qhull").epsilon(), 0.0)
     assert (expected > 0).sum() >= N // 4  # enough closed grasps to compare
     assert_rel_close(einf, expected, "epsilon_linf vs brute-force Minkowski sum", 1e-9, 1e-10)
+
+
+@functools.lru_cache(maxsize=1)
+def _flipped_facet_case():
+    """4 hard contacts, m = 8 (the benchmark's closed pool, seed 2, its grasp 6) and the
+    epsilon of its brute-force Minkowski sum (9^4 points)."""
+    g = bench_module("core").closed_pool(np.random.default_rng(2), 10, 4, 8).select(6)
+    counts = contact_wrench_counts(g.models, 8, 3)
+    P = brute_force_minkowski(solvers.primitive_wrenches(g, 8)[0], counts)
+    return g, counts, hull_facets(P, "qhull").epsilon()
+
+
+@pytest.mark.parametrize("per_round", [1, 2, 4, 6, 8])
+def test_epsilon_linf_loop_survives_a_flipped_incremental_facet(per_round):
+    # with 6 points a round, qhull's incremental run without premerging ended with a
+    # flipped facet (the origin "outside", epsilon 0) and no error; such facets are now
+    # refused and the hull rebuilt, and every round size gives the brute-force answer
+    g, counts, expected = _flipped_facet_case()
+    W, A = quality.framed_wrenches(g, 8)
+    _, _, start = quality.nearest_facet(W[0], edges=8, frame=A[0])
+    eps = quality.epsilon_linf_single(W[0], counts, per_round=per_round, start=start, frame=A[0])
+    assert expected > 0.1 and eps == pytest.approx(expected, rel=1e-9)
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
