@@ -39,7 +39,8 @@ def conditioned_frame(positions) -> tuple[np.ndarray, np.ndarray]:
     """
     p = np.asarray(positions, dtype=float)
     center = p.mean(axis=-2)
-    spread = np.sqrt(np.mean(np.sum((p - center[..., None, :]) ** 2, axis=-1), axis=-1))
+    d = p - center[..., None, :]
+    spread = np.sqrt(np.einsum("...ki,...ki->...", d, d) / p.shape[-2])
     return center, np.where(spread > 0, spread, 1.0)
 
 
@@ -58,10 +59,11 @@ def frame_change(dim: int, center, scale, new_center, new_scale) -> np.ndarray:
     f = dim
     D = 6 if dim == 3 else 3
     A = np.zeros(batch + (D, D))
-    A[..., :f, :f] = np.eye(f)
+    i = np.arange(f)
+    A[..., i, i] = 1.0
     if dim == 3:
-        A[..., f:, :f] = skew(r) / rho2[..., None, None]
-        A[..., f:, f:] = np.eye(3) * (rho / rho2)[..., None, None]
+        A[..., f:, :f] = skew(r / rho2[..., None])
+        A[..., i + f, i + f] = (rho / rho2)[..., None]
     else:
         A[..., 2, 0] = -r[..., 1] / rho2
         A[..., 2, 1] = r[..., 0] / rho2

@@ -98,14 +98,19 @@ def certainly_not_closed(W: np.ndarray) -> np.ndarray:
     """
     W = _batch(W)
     N, D, M = W.shape
+    out = numerical_rank(W) < D
+    if out.all():  # (two point contacts in 3-D, say): nothing left to test
+        return out
+    rest = np.flatnonzero(~out)
+    Wr = W[rest]
     f = 3 if D == 6 else 2
-    centroid = W.mean(axis=2)  # (N, D)
+    centroid = Wr.mean(axis=2)  # (n, D)
     # every direction at once: +-e_i, then the centroid and its force and torque parts
-    dirs = np.concatenate([np.broadcast_to(_signed_axes(D), (N, 2 * D, D)),
+    dirs = np.concatenate([np.broadcast_to(_signed_axes(D), (len(rest), 2 * D, D)),
                            (centroid[:, None, :] * _part_masks(D, f))], axis=1)
-    proj = np.einsum("nkd,ndm->nkm", dirs, W)
-    separating = (proj >= 0).all(axis=2) & dirs.any(axis=2)
-    return (numerical_rank(W) < D) | separating.any(axis=1)
+    proj = np.einsum("nkd,ndm->nkm", dirs, Wr)
+    out[rest] = ((proj >= 0).all(axis=2) & dirs.any(axis=2)).any(axis=1)
+    return out
 
 
 @lru_cache(maxsize=8)
