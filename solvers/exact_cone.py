@@ -38,7 +38,7 @@ from .hull import hull_facets
 from .quality import _two_soft_fingers, epsilon_l1, facet_scale, framed_wrenches, nearest_facet, screened
 
 REFINE_ROUNDS = 40  # rounds of support points before the bracket is reported unconverged
-REFINE_PER_ROUND = 12  # support points added per round at most (the nearest facets')
+REFINE_PER_ROUND = 4  # support points per round at most, the nearest facets' (2-6 measured alike, 12 1.5x and 24 2x slower)
 
 
 @dataclass
