@@ -82,8 +82,8 @@ FULL = {
     "socp_many_grasps": 6, "socp_many_wrenches": 50,
     "cvxpy_calls_each": 120, "cvxpy_many_per_grasp": 15,
     "socp_unfiltered": 120,
-    "single_reps": 9, "single_grasps": 12, "single_hull_ks": tuple(range(2, 17)), "single_hull_ms": (4, 8, 16),
-    "single_hull_grasps": 3, "single_hull_reps": 3, "single_linf_grasps": 8,
+    "single_reps": 15, "single_grasps": 12, "single_hull_ks": tuple(range(2, 17)), "single_hull_ms": (4, 8, 16),
+    "single_hull_grasps": 3, "single_hull_reps": 5, "single_linf_grasps": 8,
 }
 QUICK = {
     "eps_n": {(3, 8): 60, (3, 16): 30, (4, 8): 40, (4, 16): 16, (8, 8): 12, (8, 16): 5},

@@ -90,7 +90,7 @@ class ForceResult:
     position_controlled: np.ndarray | None = None
     joint_torques: np.ndarray | None = None
     torque_limit: TorqueLimitReport | None = None
-    solver_ms: float = float("nan")  # the time inside the solver, where it reports it
+    solver_ms: float = float("nan")  # the time in the solver library's own calls (Clarabel: update and solve)
 
 
 def normal_force_bounds(grasp: Grasp, max_normal_force) -> np.ndarray:

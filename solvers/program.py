@@ -61,7 +61,8 @@ class ConvexProgram:
 class Solution:
     """What a backend returns: a status string, the primal x, the duals of the
     equality rows (``y``; a Farkas certificate when infeasible), the solve time of the
-    call and, where the solver reports it, the time inside the solver (``solver_ms``)."""
+    call and, where it is timed, the time in the solver library's own calls
+    (``solver_ms``: Clarabel's set-up or data update and its solve)."""
 
     status: str  # optimal | infeasible | unbounded | numerical_failure | time_limit
     x: np.ndarray | None

@@ -88,10 +88,13 @@ def ruiz_scaling(A: np.ndarray, p: np.ndarray | None, group: np.ndarray, starts:
 
 
 class _Scaled:
-    """A Clarabel solution mapped back from the equilibrated problem."""
+    """A Clarabel solution mapped back from the equilibrated problem, with the time spent
+    in Clarabel's own calls for it (``inside``, s: set-up if this problem made the solver,
+    the data update, the solve). Clarabel's ``solve_time`` is not that time for an updated
+    solver: it adds the set-up timed when the solver was made to every later solve."""
 
-    def __init__(self, sol, e: np.ndarray, d: np.ndarray):
-        self.status, self.obj_val, self.solve_time = sol.status, sol.obj_val, sol.solve_time
+    def __init__(self, sol, e: np.ndarray, d: np.ndarray, inside: float):
+        self.status, self.obj_val, self.inside = sol.status, sol.obj_val, inside
         self.x = d * np.asarray(sol.x)
         self.z = e * np.asarray(sol.z)
 
@@ -145,13 +148,15 @@ class _Persistent:
         values = values * e[self.rows] * d[self.cols]
         q, b = program.q * d, b * e
         p = None if p is None else p * d * d
+        t0 = time.perf_counter()
         if self.solver is None:
             self._setup(values, p, q, b)
         elif p is None:
             self.solver.update(A=values, q=q, b=b)
         else:
             self.solver.update(P=p, A=values, q=q, b=b)
-        return _Scaled(self.solver.solve(), e, d)
+        sol = self.solver.solve()
+        return _Scaled(sol, e, d, time.perf_counter() - t0)
 
 
 def solve_clarabel(program: ConvexProgram, key=None, structure: Callable[[], ConvexProgram] | None = None,
@@ -183,7 +188,7 @@ def solve_clarabel(program: ConvexProgram, key=None, structure: Callable[[], Con
     x = np.asarray(sol.x)
     z = np.asarray(sol.z)
     n_eq = len(program.b_eq)
-    inside = sol.solve_time * 1e3
+    inside = sol.inside * 1e3
     if status == "optimal":
         return Solution(status, x, z[:n_eq].copy(), float(sol.obj_val), ms, name, inside)
     if status == "infeasible":
