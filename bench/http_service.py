@@ -140,18 +140,24 @@ def drive_wrk(url: str, bodies: list[dict], concurrency: int, duration: float) -
             "p99_ms": round(w["p99_ms"], 3), "mean_ms": round(w["mean_ms"], 3)}
 
 
-def in_process(bodies: list[dict], duration: float) -> dict:
+def timed_loop(call, bodies: list[dict], duration: float) -> dict:
+    """``call(body)`` on the bodies in turn for ``duration`` seconds (after 20 to warm up),
+    as a latency summary."""
     for body in bodies[:20]:
-        domain.quality(S.QualityRequest(**body), None)
+        call(body)
     latencies = []
     t_end = time.perf_counter() + duration
     t0 = time.perf_counter()
     while time.perf_counter() < t_end:
         body = bodies[len(latencies) % len(bodies)]
         t = time.perf_counter()
-        domain.quality(S.QualityRequest(**body), None)
+        call(body)
         latencies.append(time.perf_counter() - t)
     return stats(latencies, time.perf_counter() - t0, 0)
+
+
+def in_process(bodies: list[dict], duration: float) -> dict:
+    return timed_loop(lambda body: domain.quality(S.QualityRequest(**body), None), bodies, duration)
 
 
 def server_compute(url: str, bodies: list[dict], requests: int = 400) -> dict:
@@ -180,16 +186,7 @@ def direct(bodies: list[dict], duration: float) -> dict:
         g = make_grasp(P, N, center=body["center"], torque_scale=body["torque_scale"])
         return quality_measures(g, DEFAULTS.cone_edges, set(body.get("metrics") or S.DEFAULT_QUALITY_METRICS))
 
-    for body in bodies[:20]:
-        call(body)
-    latencies = []
-    t_end = time.perf_counter() + duration
-    t0 = time.perf_counter()
-    while time.perf_counter() < t_end:
-        t = time.perf_counter()
-        call(bodies[len(latencies) % len(bodies)])
-        latencies.append(time.perf_counter() - t)
-    return stats(latencies, time.perf_counter() - t0, 0)
+    return timed_loop(call, bodies, duration)
 
 
 def workload(name: str, metrics: list[str] | None) -> list[dict]:
@@ -205,13 +202,11 @@ def workload(name: str, metrics: list[str] | None) -> list[dict]:
     return bodies
 
 
-def summary(http: dict, local: dict, compute: dict | None = None) -> dict:
+def summary(http: dict, local: dict, compute: dict) -> dict:
     c1, c8 = http["concurrency_1"], http["concurrency_8"]
-    over_compute = {} if compute is None else {
-        "ratio_p50_http_c1_over_server_compute": round(c1["p50_ms"] / compute["p50_ms"], 2)}
     return {
         "http": http,
-        **over_compute,
+        "ratio_p50_http_c1_over_server_compute": round(c1["p50_ms"] / compute["p50_ms"], 2),
         "ratio_p50_http_c1_over_in_process": round(c1["p50_ms"] / local["p50_ms"], 2),
         "ratio_throughput_in_process_over_http_c1": round(local["throughput_rps"] / c1["throughput_rps"], 2),
         "ratio_throughput_http_c8_over_in_process": round(c8["throughput_rps"] / local["throughput_rps"], 2),

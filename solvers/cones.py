@@ -45,12 +45,9 @@ def friction_cone_edges(mu: float | np.ndarray, m: int = DEFAULTS.cone_edges, py
         edges = np.broadcast_to(e, mu.shape + (2, 2)).copy()
         edges[..., 0] *= mu[..., None]
         return edges
-    if not isinstance(m, (int, np.integer)) or m < 3:
-        raise InvalidInput("m", "out_of_range", f"a 3-D friction pyramid needs an integer of at least 3 edges, got {m!r}")
-    a = 2.0 * np.pi * np.arange(m) / m
-    radius = mu / np.cos(np.pi / m) if pyramid == "circumscribed" else mu
-    r = np.asarray(radius)[..., None]
-    return np.stack([r * np.cos(a), r * np.sin(a), np.ones(mu.shape + (m,))], axis=-1)
+    c, s = _unit_circle(m, pyramid)
+    r = mu[..., None]
+    return np.stack([r * c, r * s, np.ones(mu.shape + (m,))], axis=-1)
 
 
 def contact_wrench_counts(models: tuple[ContactModel, ...], m: int, dim: int) -> list[int]:
@@ -90,15 +87,20 @@ def primitive_wrenches(grasp: Grasp, m: int = DEFAULTS.cone_edges, pyramid: str 
     return grasp.unbatch(np.concatenate(blocks, axis=-1))
 
 
-@lru_cache(maxsize=64)
 def _unit_circle(m: int, pyramid: str) -> tuple[np.ndarray, np.ndarray]:
-    """cos a_j and sin a_j of the m pyramid edges, scaled for the pyramid (read-only)."""
+    """cos a_j and sin a_j of the m pyramid edges, scaled for the pyramid (read-only):
+    the pyramid's edges in contact coordinates are ``mu (c_j, s_j)`` with normal part 1."""
     if pyramid not in PYRAMIDS:
         raise InvalidInput("pyramid", "unknown_pyramid", f"must be one of {PYRAMIDS}, got {pyramid!r}")
     if not isinstance(m, (int, np.integer)) or m < 3:
         raise InvalidInput("m", "out_of_range", f"a 3-D friction pyramid needs an integer of at least 3 edges, got {m!r}")
+    return _circle(int(m), pyramid == "circumscribed")
+
+
+@lru_cache(maxsize=64)
+def _circle(m: int, circumscribed: bool) -> tuple[np.ndarray, np.ndarray]:
     a = 2.0 * np.pi * np.arange(m) / m
-    r = 1.0 / np.cos(np.pi / m) if pyramid == "circumscribed" else 1.0
+    r = 1.0 / np.cos(np.pi / m) if circumscribed else 1.0
     c, s = r * np.cos(a), r * np.sin(a)
     c.flags.writeable = s.flags.writeable = False
     return c, s
@@ -127,9 +129,9 @@ def _wrenches_3d(grasp: Grasp, m: int, pyramid: str) -> np.ndarray:
     np.add(R[..., None, :, 2], mu * (c[:, None] * R[..., None, :, 0] + s[:, None] * R[..., None, :, 1]), out=F)
     rel = (grasp.positions - grasp.center[:, None, :]) / grasp.torque_scale[:, None, None]  # (p - c) / rho
     _cross_into(rel[..., None, :], F, edges[..., 3:])
-    inv_rho = (1.0 / grasp.torque_scale)[:, None, None, None]
     if all(model is ContactModel.HARD for model in grasp.models):
         return edges.reshape(N, k * m, 6).transpose(0, 2, 1)
+    inv_rho = 1.0 / grasp.torque_scale[:, None, None]
     blocks = []
     for i, model in enumerate(grasp.models):
         if model is ContactModel.HARD:
@@ -138,7 +140,7 @@ def _wrenches_3d(grasp: Grasp, m: int, pyramid: str) -> np.ndarray:
             n = R[:, i, :, 2]
             blocks.append(np.concatenate([n, np.cross(rel[:, i], n)], axis=-1)[:, None])
         else:  # soft: torsion +- gamma n / rho on every edge, the + edges first
-            twist = (grasp.torsion[:, i, None] * R[:, i, :, 2] * inv_rho[:, 0, 0])[:, None]  # (N, 1, 3)
+            twist = (grasp.torsion[:, i, None] * R[:, i, :, 2] * inv_rho[:, 0])[:, None]  # (N, 1, 3)
             plus, minus = edges[:, i].copy(), edges[:, i].copy()
             plus[..., 3:] += twist
             minus[..., 3:] -= twist

@@ -16,7 +16,7 @@ import numpy as np
 
 from .contacts import ContactModel, Grasp, normal_index, wrench_basis
 from .frames import conditioned
-from .screws import skew, torque_scaling, wrench_transform
+from .screws import torque_scaling, wrench_transform
 
 
 @dataclass(frozen=True)
@@ -77,14 +77,6 @@ def contact_wrench_maps(grasp: Grasp) -> np.ndarray:
     Shapes: ``(N, k, D, D)``, D = 6 (3-D) or 3 (planar).
     """
     rel = grasp.positions - grasp.center[:, None, :]
-    if grasp.dim == 3:  # [[R, 0], [(p - c)^ R, R]] with the torque rows over rho, written out
-        R = grasp.frames
-        inv_rho = (1.0 / grasp.torque_scale)[:, None, None, None]
-        T = np.zeros(R.shape[:2] + (6, 6))
-        T[..., :3, :3] = R
-        T[..., 3:, 3:] = R * inv_rho
-        T[..., 3:, :3] = skew(rel) @ R * inv_rho
-        return T
     T = wrench_transform(rel, grasp.frames)
     scale = torque_scaling(grasp.dim, grasp.torque_scale)  # (N, D)
     return T * scale[:, None, :, None]
