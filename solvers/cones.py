@@ -20,6 +20,7 @@ from graspq.limits import DEFAULTS
 
 from .contacts import ContactModel, Grasp
 from .grasp_map import contact_wrench_maps, force_layout
+from .screws import cross_rows
 
 PYRAMIDS = ("inscribed", "circumscribed")
 
@@ -106,29 +107,29 @@ def _circle(m: int, circumscribed: bool) -> tuple[np.ndarray, np.ndarray]:
     return c, s
 
 
-def _cross_into(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
-    """``out = a x b`` over broadcast leading axes, written into ``out`` (..., 3)."""
-    ax, ay, az = a[..., 0], a[..., 1], a[..., 2]
-    bx, by, bz = b[..., 0], b[..., 1], b[..., 2]
-    np.subtract(ay * bz, az * by, out=out[..., 0])
-    np.subtract(az * bx, ax * bz, out=out[..., 1])
-    np.subtract(ax * by, ay * bx, out=out[..., 2])
+@lru_cache(maxsize=64)
+def _pairs(m: int, circumscribed: bool) -> np.ndarray:
+    """(m, 2) rows [c_j, s_j] of :func:`_circle` (read-only)."""
+    out = np.stack(_circle(m, circumscribed), axis=1)
+    out.flags.writeable = False
+    return out
 
 
 def _wrenches_3d(grasp: Grasp, m: int, pyramid: str) -> np.ndarray:
     """(N, 6, M) primitive wrenches in 3-D, written out from the contact frames' columns
     (t1, t2, n) instead of through 6x6 wrench transforms: the same numbers with a few
     array operations for one grasp or many (a single call's cost is these calls)."""
-    c, s = _unit_circle(m, pyramid)
+    _unit_circle(m, pyramid)  # validates m and the pyramid
     R = grasp.frames  # (N, k, 3, 3), columns t1, t2, n
     mu = grasp.friction[..., None, None]  # (N, k, 1, 1)
-    # f_ij = n_i + mu_i (cos a_j t1_i + sin a_j t2_i): (N, k, m, 3)
+    # f_ij = n_i + mu_i (cos a_j t1_i + sin a_j t2_i) = n_i + mu_i [c_j, s_j] [t1_i; t2_i]: (N, k, m, 3)
     N, k = grasp.batch_size, grasp.num_contacts
     edges = np.empty((N, k, m, 6))
     F = edges[..., :3]
-    np.add(R[..., None, :, 2], mu * (c[:, None] * R[..., None, :, 0] + s[:, None] * R[..., None, :, 1]), out=F)
+    np.multiply(mu, np.matmul(_pairs(int(m), pyramid == "circumscribed"), np.swapaxes(R[..., :2], -1, -2)), out=F)
+    F += R[..., None, :, 2]
     rel = (grasp.positions - grasp.center[:, None, :]) / grasp.torque_scale[:, None, None]  # (p - c) / rho
-    _cross_into(rel[..., None, :], F, edges[..., 3:])
+    cross_rows(rel, F, out=edges[..., 3:])
     if all(model is ContactModel.HARD for model in grasp.models):
         return edges.reshape(N, k * m, 6).transpose(0, 2, 1)
     inv_rho = 1.0 / grasp.torque_scale[:, None, None]

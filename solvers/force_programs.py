@@ -31,6 +31,7 @@ Two optional extensions (docs/dynamics.md):
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from functools import lru_cache
 from typing import Callable
 
 import numpy as np
@@ -71,9 +72,57 @@ def forces_program(G: np.ndarray, layout: ForceLayout, mu: np.ndarray, gamma: np
                            f"unknown objective {objective!r}; expected one of {OBJECTIVES}")
     if cone not in CONES:
         raise InvalidInput("cone", "unknown_cone", f"unknown cone {cone!r}; expected one of {CONES}")
+    k = len(layout.models)
+    fixed = _program_rows(layout, objective, cone, m, 0 if env is None else env.shape[1],
+                          _frozen(mu), _frozen(gamma), float(rho),
+                          None if f_max is None else _frozen(np.broadcast_to(np.asarray(f_max, float), (k,))),
+                          _frozen(joint_torques), _frozen(torque_limits))
+    nf, n, sig, s = layout.size, fixed.n, fixed.sig, layout.size
+    A_eq = np.zeros((G.shape[0], n))
+    A_eq[:, :nf] = G
+    if n > sig:
+        A_eq[:, sig:] = env
+    if objective == "max_load":
+        A_eq[:, s] = load_rate
+    return ConvexProgram(n, fixed.q, fixed.p, A_eq, -np.asarray(w, float), fixed.A_in, fixed.b_in, fixed.socs,
+                         below=fixed.below)
+
+
+def _frozen(a) -> tuple | None:
+    """A hashable copy of an array argument (its shape and bytes), for :func:`_program_rows`."""
+    if a is None:
+        return None
+    a = np.ascontiguousarray(a, dtype=float)
+    return a.shape, a.tobytes()
+
+
+def _thawed(a: tuple | None) -> np.ndarray | None:
+    return None if a is None else np.frombuffer(a[1]).reshape(a[0])
+
+
+@dataclass(frozen=True)
+class _Rows:
+    """Everything of a force program but its equality rows: the same for every grasp of a
+    structure with the same friction (and bounds, torque limits), so built once
+    (read-only arrays; ``below`` the inequality and cone rows stacked, with their b)."""
+
+    n: int
+    sig: int
+    q: np.ndarray
+    p: np.ndarray | None
+    A_in: np.ndarray
+    b_in: np.ndarray
+    socs: list
+    below: tuple
+
+
+@lru_cache(maxsize=256)
+def _program_rows(layout: ForceLayout, objective: str, cone: str, m: int, n_env: int, mu_key, gamma_key,
+                  rho: float, f_max_key, joint_key, limits_key) -> _Rows:
+    mu, gamma, f_max = _thawed(mu_key), _thawed(gamma_key), _thawed(f_max_key)
+    joint_torques, torque_limits = _thawed(joint_key), _thawed(limits_key)
     nf = layout.size
     aux = objective in _AUX
-    n_env = 0 if env is None else env.shape[1]
     sig = nf + int(aux)  # index of the first environment force sigma
     n = sig + n_env
     s = nf  # index of the auxiliary variable
@@ -160,14 +209,12 @@ def forces_program(G: np.ndarray, layout: ForceLayout, mu: np.ndarray, gamma: np
             tau = layout.torsion(i)
             if tau is not None:
                 p[tau] = 2.0 / rho**2
-    A_eq = np.zeros((G.shape[0], n))
-    A_eq[:, :nf] = G
-    if n_env:
-        A_eq[:, sig:] = env
-    if objective == "max_load":
-        A_eq[:, s] = load_rate
-    return ConvexProgram(n, q, p, A_eq, -np.asarray(w, float), np.array(rows).reshape(-1, n),
-                         np.array(rhs), socs)
+    A_in, b_in = np.array(rows).reshape(-1, n), np.array(rhs)
+    below = (np.vstack([A_in] + [A for A, _ in socs]), np.concatenate([b_in] + [b for _, b in socs]))
+    for a in (q, p, A_in, b_in, *below, *(x for pair in socs for x in pair)):
+        if a is not None:
+            a.flags.writeable = False
+    return _Rows(n, sig, q, p, A_in, b_in, socs, below)
 
 
 def structure_program(layout: ForceLayout, D: int, objective: str, has_f_max: bool,

@@ -161,7 +161,7 @@ def optimal_forces(grasp: Grasp, wrenches, objective: str = "min_normal_sum",
     # the programs are solved about the well-conditioned frame (w' = A w; the same forces
     # balance the same load in every frame), the answers are reported about c over rho
     framed, A_all = conditioned(grasp)
-    G_all = grasp_map(grasp)
+    G_all = grasp_map(grasp)  # about c over rho: the residual and the hand wrench are checked there
     G_all = G_all[None] if G_all.ndim == 2 else G_all
     Gc_all = grasp_map(framed)
     Gc_all = Gc_all[None] if Gc_all.ndim == 2 else Gc_all
@@ -240,33 +240,37 @@ def _finish(grasp, g, G, pinv, N, layout, ws, scale, sol: Solution, backend, f_m
                            None, None, float("nan"), sol.solve_ms, cert, backend, sol.detail,
                            solver_ms=sol.solver_ms)
     f = sol.x[:nf].copy()
-    env_ws = np.zeros_like(ws)
     sigma = None
-    if J_f is not None:
+    if J_f is None:
+        env_ws, particular = 0.0, pinv @ -problem.w  # Q_s^+ F_os: the manipulating part (pinv of problem.G)
+    else:
         sigma = sol.x[-len(J_f):].copy()
         env_ws = J_f.T @ sigma
-    env_c = 0.0 if sigma is None else problem.env @ sigma
-    particular = pinv @ (-problem.w - env_c)  # Q_s^+ F_os: the manipulating part (pinv of problem.G)
+        particular = pinv @ (-problem.w - problem.env @ sigma)
     internal = f - particular
     lam = N.T @ internal
     k = grasp.num_contacts
-    per_contact = [f[layout.block(i)].copy() for i in range(k)]
+    per_contact = [f[b].copy() for b in layout.blocks]
     local = layout.local_force @ f  # (k, d) in contact frames
-    obj_forces = np.einsum("kab,kb->ka", grasp.frames[g], local)
+    obj_forces = np.matmul(grasp.frames[g], local[:, :, None])[:, :, 0]
     normals = local[:, -1].copy()
-    tangential = np.linalg.norm(local[:, :-1], axis=1)
+    tangential = local[:, :-1]
+    tangential = np.sqrt((tangential * tangential).sum(axis=1))
     mu = grasp.friction[g]
-    frictionless = np.array([mdl is ContactModel.FRICTIONLESS for mdl in layout.models]) | (mu == 0)
+    frictionless = layout.frictionless | (mu == 0)
     # slip margin [N]: how far the normal force could drop before the contact slips
     fmargin = np.where(frictionless, normals, normals - tangential / np.where(mu > 0, mu, 1.0))
     tmargin = np.full(k, np.nan)
-    for i, model in enumerate(layout.models):
-        if model is ContactModel.SOFT:
-            tmargin[i] = normals[i] - abs(f[layout.torsion(i)]) / grasp.torsion[g, i]
-            fmargin[i] = min(fmargin[i], tmargin[i])
-    residual = float(np.linalg.norm((G @ f + env_ws + ws) / scale))
-    value = -sol.objective if objective == "max_margin" else sol.objective  # programs minimise -s
+    if ContactModel.SOFT in layout.models:
+        for i, model in enumerate(layout.models):
+            if model is ContactModel.SOFT:
+                tmargin[i] = normals[i] - abs(f[layout.torsion(i)]) / grasp.torsion[g, i]
+                fmargin[i] = min(fmargin[i], tmargin[i])
     hand = G @ f
+    residual = hand + env_ws + ws
+    residual /= scale
+    residual = float(np.sqrt(residual @ residual))
+    value = -sol.objective if objective == "max_margin" else sol.objective  # programs minimise -s
     extra = {"hand_wrench": hand / scale, "solver_ms": sol.solver_ms}
     if J_f is not None:
         force_part, position_part = split_wrench(J_f, hand)

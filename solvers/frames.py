@@ -38,10 +38,16 @@ def conditioned_frame(positions) -> tuple[np.ndarray, np.ndarray]:
     ([10000.0, 0.0, 0.0], 0.5)
     """
     p = np.asarray(positions, dtype=float)
-    center = p.mean(axis=-2)
+    k = p.shape[-2]
+    center = p.sum(axis=-2) / k
     d = p - center[..., None, :]
-    spread = np.sqrt(np.einsum("...ki,...ki->...", d, d) / p.shape[-2])
+    d *= d
+    spread = np.sqrt(d.sum(axis=(-2, -1)) / k)
     return center, np.where(spread > 0, spread, 1.0)
+
+
+_EYE3 = np.eye(3)
+_EYE3.flags.writeable = False
 
 
 def frame_change(dim: int, center, scale, new_center, new_scale) -> np.ndarray:
@@ -55,19 +61,20 @@ def frame_change(dim: int, center, scale, new_center, new_scale) -> np.ndarray:
     """
     r = np.asarray(center, float) - np.asarray(new_center, float)
     rho, rho2 = np.asarray(scale, float), np.asarray(new_scale, float)
-    batch = np.broadcast_shapes(r.shape[:-1], rho.shape, rho2.shape)
-    f = dim
-    D = 6 if dim == 3 else 3
-    A = np.zeros(batch + (D, D))
-    i = np.arange(f)
-    A[..., i, i] = 1.0
     if dim == 3:
-        A[..., f:, :f] = skew(r / rho2[..., None])
-        A[..., i + f, i + f] = (rho / rho2)[..., None]
-    else:
-        A[..., 2, 0] = -r[..., 1] / rho2
-        A[..., 2, 1] = r[..., 0] / rho2
-        A[..., 2, 2] = rho / rho2
+        t, ratio = r / rho2[..., None], rho / rho2
+        batch = t.shape[:-1] if t.shape[:-1] == ratio.shape else np.broadcast_shapes(t.shape[:-1], ratio.shape)
+        A = np.zeros(batch + (6, 6))
+        A[..., :3, :3] = _EYE3
+        A[..., 3:, :3] = skew(t)
+        A[..., 3:, 3:] = ratio[..., None, None] * _EYE3
+        return A
+    batch = np.broadcast_shapes(r.shape[:-1], rho.shape, rho2.shape)
+    A = np.zeros(batch + (3, 3))
+    A[..., 0, 0] = A[..., 1, 1] = 1.0
+    A[..., 2, 0] = -r[..., 1] / rho2
+    A[..., 2, 1] = r[..., 0] / rho2
+    A[..., 2, 2] = rho / rho2
     return A
 
 

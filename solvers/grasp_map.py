@@ -16,7 +16,7 @@ import numpy as np
 
 from .contacts import ContactModel, Grasp, normal_index, wrench_basis
 from .frames import conditioned
-from .screws import torque_scaling, wrench_transform
+from .screws import cross_rows, torque_scaling, wrench_transform
 
 
 @dataclass(frozen=True)
@@ -60,6 +60,18 @@ class ForceLayout:
         return S
 
     @cached_property
+    def blocks(self) -> tuple[slice, ...]:
+        """Each contact's :meth:`block` of f."""
+        return tuple(self.block(i) for i in range(len(self.models)))
+
+    @cached_property
+    def frictionless(self) -> np.ndarray:
+        """(k,) True for the frictionless contacts (read-only)."""
+        out = np.array([m is ContactModel.FRICTIONLESS for m in self.models])
+        out.setflags(write=False)
+        return out
+
+    @cached_property
     def normal_indices(self) -> np.ndarray:
         return np.array([self.normal(i) for i in range(len(self.models))])
 
@@ -97,10 +109,41 @@ def grasp_map(grasp: Grasp) -> np.ndarray:
            [-1.,  0.,  1.,  0.],
            [ 1.,  0.,  1.,  0.]])
     """
+    if grasp.dim == 3:
+        return grasp.unbatch(_grasp_map_3d(grasp))
     T = contact_wrench_maps(grasp)
     contact, column = _basis_columns(grasp.models, grasp.dim)
     # every B_c column is a unit wrench e_j, so T_i B_c picks columns of T_i
     return grasp.unbatch(np.swapaxes(np.swapaxes(T, -1, -2)[:, contact, column], -1, -2))
+
+
+def _grasp_map_3d(grasp: Grasp) -> np.ndarray:
+    """(N, 6, n_f) in 3-D, written from the contact frames' columns R_j = (t1, t2, n): a
+    force column is ``[R_j; (p - c) x R_j / rho]``, a soft finger's torsion column
+    ``[0; n / rho]`` (the columns of Ad^T B_c that :func:`contact_wrench_maps` would give,
+    with a few array operations for one grasp or many)."""
+    N, k = grasp.batch_size, grasp.num_contacts
+    cols = np.swapaxes(grasp.frames, -1, -2)  # (N, k, 3, 3): cols[..., j, :] = R_j
+    rho = grasp.torque_scale[:, None, None]
+    rel = (grasp.positions - grasp.center[:, None, :]) / rho  # (p - c) / rho
+    soft = ContactModel.SOFT in grasp.models
+    E = np.zeros((N, k, 4 if soft else 3, 6))
+    E[..., :3, :3] = cols
+    cross_rows(rel, cols, out=E[..., :3, 3:])
+    if soft:
+        E[..., 3, 3:] = cols[..., 2, :] / rho
+    if all(model is ContactModel.HARD for model in grasp.models):
+        return E.reshape(N, 3 * k, 6).transpose(0, 2, 1)
+    contact, slot = _frame_slots(grasp.models)
+    return E[:, contact, slot].transpose(0, 2, 1)
+
+
+@lru_cache(maxsize=1024)
+def _frame_slots(models: tuple[ContactModel, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """Per force coordinate (3-D): its contact and its slot in :func:`_grasp_map_3d`'s E
+    (0, 1, 2 the frame columns t1, t2, n; 3 a soft finger's torsion column)."""
+    contact, column = _basis_columns(models, 3)
+    return contact, np.where(column < 3, column, 3)
 
 
 @lru_cache(maxsize=1024)

@@ -27,6 +27,7 @@ class ConvexProgram:
     A_in: np.ndarray = None
     b_in: np.ndarray = None
     socs: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)
+    below: tuple[np.ndarray, np.ndarray] | None = None  # A_in and the cones' A stacked, with their b, if built already
 
     def __post_init__(self):
         if self.A_eq is None:
@@ -40,6 +41,9 @@ class ConvexProgram:
 
     def stacked(self) -> tuple[np.ndarray, np.ndarray, list[int]]:
         """``A, b`` of all rows in the order eq, in, cones; and the cone sizes."""
+        if self.below is not None:
+            A, b = self.below
+            return np.vstack([self.A_eq, A]), np.concatenate([self.b_eq, b]), [len(b) for _, b in self.socs]
         blocks = [self.A_eq, self.A_in] + [A for A, _ in self.socs]
         rhs = [self.b_eq, self.b_in] + [b for _, b in self.socs]
         return np.vstack(blocks), np.concatenate(rhs), [len(b) for _, b in self.socs]

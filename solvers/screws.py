@@ -23,11 +23,26 @@ def skew(w: np.ndarray) -> np.ndarray:
            [-2.,  1.,  0.]])
     """
     w = np.asarray(w, dtype=float)
-    S = np.zeros(w.shape[:-1] + (3, 3))
-    x, y, t = w[..., 0], w[..., 1], w[..., 2]
-    S[..., 0, 1], S[..., 0, 2], S[..., 1, 2] = -t, y, -x
-    S[..., 1, 0], S[..., 2, 0], S[..., 2, 1] = t, -y, x
-    return S
+    # one gather and one product (a few ufunc calls cost more than the arithmetic here)
+    return (w[..., _SKEW_INDEX] * _SKEW_SIGN).reshape(w.shape[:-1] + (3, 3)) + 0.0
+
+
+# w^ row by row: [0, -w_z, w_y], [w_z, 0, -w_x], [-w_y, w_x, 0]
+_SKEW_INDEX = np.array([0, 2, 1, 2, 0, 0, 1, 0, 0])
+_SKEW_SIGN = np.array([0.0, -1.0, 1.0, 1.0, 0.0, -1.0, -1.0, 1.0, 0.0])
+
+
+def cross_rows(a: np.ndarray, b: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """``a x b_j`` for every row b_j of b: ``b @ (a^)^T``, one matrix product where
+    ``np.cross`` costs several times more on grasp-sized arrays.
+
+    Shapes: a ``(..., 3)``, b ``(..., m, 3)`` -> ``(..., m, 3)`` (written into ``out`` if given).
+
+    >>> cross_rows(np.array([1.0, 0, 0]), np.array([[0.0, 1, 0], [0.0, 0, 1]]))
+    array([[ 0.,  0.,  1.],
+           [ 0., -1.,  0.]])
+    """
+    return np.matmul(b, np.swapaxes(skew(a), -1, -2), out=out)
 
 
 def cross2(p: np.ndarray, f: np.ndarray) -> np.ndarray:
@@ -83,8 +98,6 @@ def torque_scaling(dim: int, torque_scale: np.ndarray) -> np.ndarray:
     Shapes: ``dim`` in {2, 3}, ``torque_scale (...,) -> (..., D)`` with D = 6 or 3.
     """
     rho = np.asarray(torque_scale, dtype=float)
-    n_force = dim
-    n_torque = 3 if dim == 3 else 1
-    ones = np.ones(rho.shape + (n_force,))
-    inv = np.broadcast_to((1.0 / rho)[..., None], rho.shape + (n_torque,))
-    return np.concatenate([ones, inv], axis=-1)
+    out = np.ones(rho.shape + (6 if dim == 3 else 3,))
+    out[..., dim:] = (1.0 / rho)[..., None]
+    return out

@@ -26,6 +26,11 @@ from ..program import ConvexProgram, Solution
 
 _local = threading.local()
 RUIZ_ITERATIONS = 2  # fewer than Clarabel's 10: as reliable on these programs (the tests), and cheaper
+# Rows and columns whose max-norms all lie within [1 / RUIZ_BALANCED, RUIZ_BALANCED] are left
+# unscaled: programs written about a grasp's conditioned frame mostly are (hard contacts,
+# any cone: norms 0.5 to 2), and on them Clarabel took as many iterations unscaled as
+# scaled while the scaling cost a quarter of the call (bench/core.py, single_call).
+RUIZ_BALANCED = 10.0
 
 _STATUS = {
     "Solved": "optimal",
@@ -68,23 +73,45 @@ def ruiz_scaling(A: np.ndarray, p: np.ndarray | None, group: np.ndarray, starts:
            [0., 1.]])
     """
     m, n = A.shape
-    e, d = np.ones(m), np.ones(n)
-    if not m:
-        return e, d
     absA = np.abs(A)
     absp = None if p is None else np.abs(p)
+    if m and _balanced(absA, absp):
+        return np.ones(m), np.ones(n)
+    v = np.ones(m + n)  # [e; d] in one array: one ufunc call updates both
+    e, d = v[:m], v[m:]
+    if not m:
+        return e, d
     lo, hi = bounds
     grouped = len(starts) < m
+    norms = np.empty(m + n)
     for _ in range(iters):
-        S = absA * np.outer(e, d)
-        rows = S.max(axis=1)
+        S = absA * e[:, None] * d
         if grouped:
-            rows = np.maximum.reduceat(rows, starts)[group]
-        cols = S.max(axis=0) if absp is None else np.maximum(S.max(axis=0), absp * d * d)
-        # an empty row or column keeps its scale (x / sqrt(inf) = 0 is clipped back up)
-        e = np.clip(e / np.sqrt(np.where(rows > 0, rows, 1.0)), lo, hi)
-        d = np.clip(d / np.sqrt(np.where(cols > 0, cols, 1.0)), lo, hi)
-    return e, d
+            norms[:m] = np.maximum.reduceat(S.max(axis=1), starts)[group]
+        else:
+            S.max(axis=1, out=norms[:m])
+        S.max(axis=0, out=norms[m:])
+        if absp is not None:
+            np.maximum(norms[m:], absp * d * d, out=norms[m:])
+        # an empty row or column keeps its scale
+        np.sqrt(norms, out=norms)
+        np.divide(v, norms, out=v, where=norms > 0)
+        np.minimum(np.maximum(v, lo, out=v), hi, out=v)  # clip: np.clip costs more on arrays this small
+    return e.copy(), d.copy()
+
+
+def _balanced(absA: np.ndarray, absp: np.ndarray | None) -> bool:
+    """Every entry at most RUIZ_BALANCED and every nonzero row and column max-norm at least
+    1 / RUIZ_BALANCED (a cone's rows then share a norm in that range too)."""
+    if absA.max() > RUIZ_BALANCED:
+        return False
+    rows, cols = absA.max(axis=1), absA.max(axis=0)
+    if absp is not None:
+        if absp.max() > RUIZ_BALANCED:
+            return False
+        cols = np.maximum(cols, absp)
+    small = 1.0 / RUIZ_BALANCED
+    return bool(((rows >= small) | (rows == 0)).all() and ((cols >= small) | (cols == 0)).all())
 
 
 class _Scaled:
