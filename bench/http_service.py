@@ -8,8 +8,10 @@ same computation in-process (``service.domain.quality`` on the same validated re
 the ratio shows what HTTP, JSON and validation add. It also reads the server's own
 compute time from each answer (``timings_ms.total``) and times the direct call
 (``make_grasp`` and the measures, no request model): the planner's path is HTTP p50
-over that compute (wrk, concurrency 1; target 1.3x) and that compute over the direct
-call (target 1.1x). Prints JSON and writes bench/results/http.json.
+over that compute (wrk, concurrency 1; target 1.3x; the compute sampled just before and
+after that run) and that compute over the direct call (target 1.1x; request and direct
+call alternating, so both are taken in the same seconds: this machine's speed drifts by
+a fifth over minutes). Prints JSON and writes bench/results/http.json.
 
 Two workloads of 4 hard contacts (mu = 0.5, m = 8), each request asking for force closure
 and epsilon_l1:
@@ -160,22 +162,50 @@ def in_process(bodies: list[dict], duration: float) -> dict:
     return timed_loop(lambda body: domain.quality(S.QualityRequest(**body), None), bodies, duration)
 
 
-def server_compute(url: str, bodies: list[dict], requests: int = 400) -> dict:
-    """The server's own compute time (``timings_ms.total`` of each answer: input pipeline
-    and measures), from sequential requests, as a latency summary."""
-    totals = []
+def server_totals(client: httpx.Client, bodies: list[dict], requests: int) -> list[float]:
+    """The server's own compute time, s (``timings_ms.total`` of each answer: input
+    pipeline and measures), of ``requests`` sequential requests, the bodies in turn."""
+    out = []
+    for i in range(requests):
+        r = client.post("/v1/quality", json=bodies[i % len(bodies)])
+        r.raise_for_status()
+        out.append(r.json()["timings_ms"]["total"] / 1e3)
+    return out
+
+
+def compute_and_direct(url: str, bodies: list[dict], requests: int = 400) -> tuple[dict, dict]:
+    """The server's compute and the direct call (:func:`direct_call`), side by side: for
+    each body one request, then the same computation called here, so that both are taken
+    in the same seconds (this machine's speed drifts by a fifth over minutes)."""
+    call = direct_call()
+    totals, calls = [], []
     with httpx.Client(base_url=url, timeout=30) as client:
-        for i in range(requests + 20):
-            r = client.post("/v1/quality", json=bodies[i % len(bodies)])
-            r.raise_for_status()
-            if i >= 20:  # the first ones warm up
-                totals.append(r.json()["timings_ms"]["total"] / 1e3)
-    return stats(totals, sum(totals), 0)
+        server_totals(client, bodies, 20)  # warm up
+        for body in bodies[:20]:
+            call(body)
+        for i in range(requests):
+            body = bodies[i % len(bodies)]
+            totals += server_totals(client, [body], 1)
+            t = time.perf_counter()
+            call(body)
+            calls.append(time.perf_counter() - t)
+    return stats(totals, sum(totals), 0), stats(calls, sum(calls), 0)
 
 
-def direct(bodies: list[dict], duration: float) -> dict:
-    """The same computation called directly in-process: ``make_grasp`` on the request's
-    arrays and the measures (no request model, no input pipeline, no JSON)."""
+def compute_around(url: str, bodies: list[dict], run, requests: int = 200) -> tuple[dict, dict]:
+    """``run()`` (a load at concurrency 1) with the server's compute sampled just before
+    and just after it: the latency and the compute it is compared with, in the same minute."""
+    with httpx.Client(base_url=url, timeout=30) as client:
+        before = server_totals(client, bodies, requests)
+        out = run()
+        after = server_totals(client, bodies, requests)
+    both = before + after
+    return out, stats(both, sum(both), 0)
+
+
+def direct_call():
+    """The computation of a request called directly in-process: ``make_grasp`` on the
+    request's arrays and the measures (no request model, no input pipeline, no JSON)."""
     from graspq.api.measures import quality_measures
     from graspq.limits import DEFAULTS
     from graspq.solvers import make_grasp
@@ -186,7 +216,7 @@ def direct(bodies: list[dict], duration: float) -> dict:
         g = make_grasp(P, N, center=body["center"], torque_scale=body["torque_scale"])
         return quality_measures(g, DEFAULTS.cone_edges, set(body.get("metrics") or S.DEFAULT_QUALITY_METRICS))
 
-    return timed_loop(call, bodies, duration)
+    return call
 
 
 def workload(name: str, metrics: list[str] | None) -> list[dict]:
@@ -202,8 +232,9 @@ def workload(name: str, metrics: list[str] | None) -> list[dict]:
     return bodies
 
 
-def summary(http: dict, local: dict, compute: dict) -> dict:
+def summary(http: dict, local: dict) -> dict:
     c1, c8 = http["concurrency_1"], http["concurrency_8"]
+    compute = http["server_compute_around_concurrency_1"]
     return {
         "http": http,
         "ratio_p50_http_c1_over_server_compute": round(c1["p50_ms"] / compute["p50_ms"], 2),
@@ -217,9 +248,9 @@ def summary(http: dict, local: dict, compute: dict) -> dict:
 
 def _with_local(by_client: dict, local: dict, compute: dict, call: dict) -> dict:
     """The HTTP figures against the in-process ones; the targets of the planner's path:
-    p50 over HTTP (wrk, concurrency 1) <= 1.3x the server's own compute, and that compute
-    <= 1.1x the direct call."""
-    clients = {c: summary(h, local, compute) for c, h in by_client.items()}
+    p50 over HTTP (wrk, concurrency 1) <= 1.3x the server's own compute sampled around
+    that run, and the compute <= 1.1x the direct call taken side by side with it."""
+    clients = {c: summary(h, local) for c, h in by_client.items()}
     ratio = round(compute["p50_ms"] / call["p50_ms"], 2)
     out = {"in_process": local, "server_compute": compute, "direct_call": call,
            "ratio_p50_server_compute_over_direct_call": ratio,
@@ -251,13 +282,16 @@ def main() -> int:
         print("wrk is not installed (apt-get install wrk): httpx only", file=sys.stderr)
         clients.remove("wrk")
     compute: dict = {}
+    calls: dict = {}
     with _server.running_server(args.workers) as (url, _):
         for name, bodies in loads.items():
-            compute[name] = server_compute(url, bodies)
+            compute[name], calls[name] = compute_and_direct(url, bodies)
             for client in clients:
                 run = (lambda c: asyncio.run(drive(url, bodies, c, args.duration))) if client == "httpx" \
                     else (lambda c: drive_wrk(url, bodies, c, args.duration))
-                http.setdefault(name, {})[client] = {f"concurrency_{c}": run(c) for c in (1, 8)}
+                c1, around = compute_around(url, bodies, lambda: run(1))
+                http.setdefault(name, {})[client] = {"concurrency_1": c1, "server_compute_around_concurrency_1": around,
+                                                     "concurrency_8": run(8)}
     result = {
         "benchmark": "POST /v1/quality, 4 hard contacts (mu 0.5, m 8)",
         "metrics": metrics or "all",
@@ -266,7 +300,7 @@ def main() -> int:
         "duration_s": args.duration,
         "workloads": {name: {"grasps": len(bodies),
                              **_with_local(http[name], in_process(bodies, args.duration), compute[name],
-                                           direct(bodies, args.duration))}
+                                           calls[name])}
                       for name, bodies in loads.items()},
     }
     text = json.dumps(result, indent=2)

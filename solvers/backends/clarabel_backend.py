@@ -6,8 +6,9 @@ another grasp) only overwrites its data in place (``solver.update``, which needs
 presolve off and explicit zeros kept). Clarabel's own equilibration is off: it computes
 its scaling at set-up and keeps it through updates, so an answer would depend on the
 problems solved before. Each problem is equilibrated here instead, from its own data
-alone (:func:`ruiz_scaling`, the same iteration Clarabel runs), so an updated solver
-gives bit for bit the answer a new one would, whatever came before.
+alone (:func:`ruiz_scaling`, the same iteration Clarabel runs; none when the program is
+balanced already, as programs about a grasp's conditioned frame mostly are), so an
+updated solver gives bit for bit the answer a new one would, whatever came before.
 """
 
 from __future__ import annotations

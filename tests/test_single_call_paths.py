@@ -1,0 +1,171 @@
+"""The lean single-call paths agree with the definitions they shortcut.
+
+The grasp map, the primitive wrenches, cross products and frame changes are written out
+with few array operations (their cost is what a single call pays); each is checked here
+against the textbook construction it replaces: ``G_i = Ad^T_{g_oc_i^-1} B_c`` from 6x6
+wrench transforms, ``w_ij = G_i f_ij`` from the pyramid's edges in contact coordinates,
+``np.cross``. The force programs' cached rows and the skipped Ruiz scaling are checked
+for what they must keep: the same programs, read-only shared data, and answers that do
+not depend on the problems solved before.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
+
+from graspq import solvers
+from graspq.solvers.backends import clarabel_backend as CB
+from graspq.solvers.contacts import wrench_basis
+from graspq.solvers.force_programs import forces_program, structure_program
+from graspq.solvers.frames import frame_change
+from graspq.solvers.grasp_map import force_layout
+from graspq.solvers.screws import cross_rows, skew, wrench_transform
+
+from conftest import grasp_specs, random_batch
+
+GM = sys.modules["graspq.solvers.grasp_map"]  # the module, not the function of that name
+finite = st.floats(-1e3, 1e3, allow_nan=False, allow_subnormal=False)
+
+
+def textbook_grasp_map(grasp: solvers.Grasp, g: int) -> np.ndarray:
+    """[Ad^T_{g_oc_i^-1} B_c_i]_i with p_i - c and torque rows over rho, one contact at a time."""
+    S = np.r_[np.ones(grasp.dim), np.full(3 if grasp.dim == 3 else 1, 1.0 / grasp.torque_scale[g])]
+    blocks = []
+    for i, model in enumerate(grasp.models):
+        T = wrench_transform(grasp.positions[g, i] - grasp.center[g], grasp.frames[g, i])
+        blocks.append((S[:, None] * T) @ wrench_basis(model, grasp.dim))
+    return np.hstack(blocks)
+
+
+def textbook_primitive_wrenches(grasp: solvers.Grasp, g: int, m: int) -> np.ndarray:
+    """G_i f_ij for the pyramid edges f_ij = [mu c_j, mu s_j, 1] (a soft finger: with
+    torsion +gamma, then -gamma; frictionless: [1]), contact by contact."""
+    G = textbook_grasp_map(grasp, g)
+    a = 2 * np.pi * np.arange(m) / m
+    cols, start = [], 0
+    for i, model in enumerate(grasp.models):
+        width = wrench_basis(model, 3).shape[1]
+        Gi = G[:, start:start + width]
+        start += width
+        mu, gamma = grasp.friction[g, i], grasp.torsion[g, i]
+        if model.value == "frictionless":
+            cols.append(Gi)
+            continue
+        edges = np.stack([mu * np.cos(a), mu * np.sin(a), np.ones(m)])
+        if model.value == "soft":
+            cols += [Gi @ np.vstack([edges, np.full(m, gamma)]), Gi @ np.vstack([edges, np.full(m, -gamma)])]
+        else:
+            cols.append(Gi @ edges)
+    return np.hstack(cols)
+
+
+@given(grasp_specs(dims=(3,), k_min=1, k_max=5))
+def test_grasp_map_is_the_wrench_transforms_times_the_bases(spec):
+    grasp = spec.build()
+    np.testing.assert_allclose(solvers.grasp_map(grasp), textbook_grasp_map(grasp, 0), rtol=0, atol=1e-13)
+
+
+@pytest.mark.parametrize("models", [("hard",) * 4, ("soft", "hard", "frictionless", "soft"), ("frictionless",) * 3])
+def test_batched_grasp_map_and_wrenches_are_the_textbook_ones(models):
+    rng = np.random.default_rng(7)
+    grasp = random_batch(rng, 6, len(models), 3, "free", models=models, center_radius=2.0)
+    G = solvers.grasp_map(grasp)
+    for m in (3, 4, 8):
+        W = solvers.primitive_wrenches(grasp, m)
+        for g in range(grasp.batch_size):
+            np.testing.assert_allclose(G[g], textbook_grasp_map(grasp, g), rtol=0, atol=1e-13)
+            np.testing.assert_allclose(W[g], textbook_primitive_wrenches(grasp, g, m), rtol=0, atol=1e-13)
+
+
+@given(hnp.arrays(np.float64, (2, 3), elements=finite), hnp.arrays(np.float64, (2, 5, 3), elements=finite))
+def test_cross_rows_and_skew_are_the_cross_product(a, b):
+    expected = np.cross(a[:, None, :], b)
+    scale = 1e-15 * max(1.0, float(np.abs(a).max() * np.abs(b).max()))
+    np.testing.assert_allclose(cross_rows(a, b), expected, rtol=0, atol=4 * scale)
+    np.testing.assert_allclose(np.einsum("nij,nmj->nmi", skew(a), b), expected, rtol=0, atol=4 * scale)
+    S = skew(a)
+    np.testing.assert_array_equal(S, -np.swapaxes(S, -1, -2))  # exactly skew-symmetric
+
+
+@given(hnp.arrays(np.float64, 3, elements=finite), st.floats(1e-3, 1e3), hnp.arrays(np.float64, 3, elements=finite),
+       st.floats(1e-3, 1e3))
+def test_frame_change_moves_the_torque_reference(c, rho, c2, rho2):
+    """A = [[I, 0], [(c - c')^ / rho', (rho / rho') I]]: a force f through a point x has
+    torque (x - c) x f / rho about c and (x - c') x f / rho' about c'."""
+    A = frame_change(3, c, rho, c2, rho2)
+    x, f = np.array([0.3, -0.2, 0.7]), np.array([1.0, 2.0, -0.5])
+    w = np.r_[f, np.cross(x - c, f) / rho]
+    w2 = np.r_[f, np.cross(x - c2, f) / rho2]
+    np.testing.assert_allclose(A @ w, w2, rtol=1e-9, atol=1e-9 * np.abs(w2).max())
+
+
+def test_program_rows_are_shared_read_only_and_follow_the_friction():
+    layout = force_layout(tuple(solvers.ContactModel(m) for m in ("hard",) * 3), 3)
+    G = np.random.default_rng(0).normal(size=(6, 9))
+    args = (layout, np.full(3, 0.5), np.zeros(3), 1.0, np.ones(6), "min_normal_sum", None, "exact", 8)
+    a, b = forces_program(G, *args), forces_program(2 * G, *args)
+    assert a.socs is b.socs and a.below is b.below  # one set of rows per structure and friction
+    with pytest.raises(ValueError):
+        a.socs[0][0][0, 0] = 1.0  # shared, so read-only
+    np.testing.assert_array_equal(b.A_eq[:, :9], 2 * G)  # the equality rows are each grasp's own
+    c = forces_program(G, layout, np.full(3, 0.8), *args[2:])
+    assert c.socs is not a.socs and c.socs[0][0][0, 2] == -0.8  # mu_i in the cone's first row
+    # the stacked rows are those of the program written out
+    A, rhs, sizes = a.stacked()
+    np.testing.assert_array_equal(A, np.vstack([a.A_eq, a.A_in] + [M for M, _ in a.socs]))
+    np.testing.assert_array_equal(rhs, np.concatenate([a.b_eq, a.b_in] + [v for _, v in a.socs]))
+    assert sizes == [3, 3, 3]
+    # the sparsity pattern still covers every entry a grasp can use
+    S, _, _ = structure_program(layout, 6, "min_normal_sum", False, "exact", 8).stacked()
+    assert not np.any((A != 0) & (S == 0))
+
+
+def test_ruiz_scaling_is_the_identity_on_balanced_programs_only():
+    group, starts = np.arange(3), np.arange(3)
+    balanced = np.array([[1.0, -0.5, 0.0], [0.2, 0.0, 3.0], [0.0, 0.0, 0.0]])  # an empty row stays unscaled
+    e, d = CB.ruiz_scaling(balanced, None, group, starts)
+    np.testing.assert_array_equal(e, 1.0)
+    np.testing.assert_array_equal(d, 1.0)
+    for big in (11.0, 0.05):  # one entry beyond RUIZ_BALANCED or one row below its inverse
+        A = balanced.copy()
+        A[1] = [0.0, 0.0, big] if big > 1 else [big, 0.0, 0.0]
+        e, d = CB.ruiz_scaling(A, None, group, starts)
+        assert not (np.all(e == 1.0) and np.all(d == 1.0))
+        S = np.abs(A * e[:, None] * d)
+        assert S.max() / S[S > 0].min() < np.abs(A).max() / np.abs(A)[A != 0].min()  # closer to balanced
+
+
+@pytest.mark.parametrize("joint_scale", [None, 1e-3])  # balanced programs (scaling skipped); a hand's small J_h rows
+def test_updated_solver_answers_as_a_new_one_whether_scaled_or_not(joint_scale, monkeypatch):
+    """A persistent solver's answer does not depend on the problems it solved before:
+    bit for bit that of a solver made for the problem."""
+    rng = np.random.default_rng(3)
+    grasps = []
+    while len(grasps) < 3:  # force-closed ones: every load has an answer
+        g = random_batch(rng, 1, 4, 3, "sphere")
+        if solvers.force_closure_linear(g, 8).closed[0]:
+            grasps.append(g)
+    extra = {} if joint_scale is None else {"hand_jacobian": joint_scale * rng.normal(size=(12, 2)),
+                                            "torque_limits": np.ones(2)}
+    verdicts = []
+    balanced = CB._balanced
+    monkeypatch.setattr(CB, "_balanced", lambda *a: verdicts.append(balanced(*a)) or verdicts[-1])
+    w = np.array([0.1, -0.2, 0.3, 0.01, 0.0, -0.02])
+    forward = [solvers.optimal_forces(g, w, **extra)[0].contact_forces for g in grasps]
+    # skipped on the balanced programs; the hand's rows make some unbalanced, scaled
+    assert all(verdicts) if joint_scale is None else not all(verdicts)
+    backward = [solvers.optimal_forces(g, w, **extra)[0].contact_forces for g in reversed(grasps)][::-1]
+    fresh = []
+    for g in grasps:
+        CB._local.cache = {}  # a new solver for each
+        fresh.append(solvers.optimal_forces(g, w, **extra)[0].contact_forces)
+    for a, b, c in zip(forward, backward, fresh):
+        assert a is not None
+        np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(a, c)
