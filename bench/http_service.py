@@ -8,10 +8,11 @@ same computation in-process (``service.domain.quality`` on the same validated re
 the ratio shows what HTTP, JSON and validation add. It also reads the server's own
 compute time from each answer (``timings_ms.total``) and times the direct call
 (``make_grasp`` and the measures, no request model): the planner's path is HTTP p50
-over that compute (wrk, concurrency 1; target 1.3x; the compute sampled just before and
-after that run) and that compute over the direct call (target 1.1x; request and direct
-call alternating, so both are taken in the same seconds: this machine's speed drifts by
-a fifth over minutes). Prints JSON and writes bench/results/http.json.
+over that compute (wrk, concurrency 1; target 1.3x; the compute read from the very
+answers whose latency is timed) and that compute over the direct call (target 1.1x;
+request and direct call alternating, so both are taken in the same seconds: this
+machine's speed drifts by a fifth over minutes). Prints JSON and writes
+bench/results/http.json.
 
 Two workloads of 4 hard contacts (mu = 0.5, m = 8), each request asking for force closure
 and epsilon_l1:
@@ -106,19 +107,42 @@ async def drive(url: str, bodies: list[dict], concurrency: int, duration: float)
                     ok = False
                 latencies.append(time.perf_counter() - t0)
                 errors += not ok
+                if ok:
+                    totals.append(r.json()["timings_ms"]["total"])
 
+        totals: list[float] = []
         t0 = time.perf_counter()
         await asyncio.gather(*(worker() for _ in range(concurrency)))
         elapsed = time.perf_counter() - t0
-    return stats(latencies, elapsed, errors)
+    return {**stats(latencies, elapsed, errors), **compute_of(totals)}
 
 
+def compute_of(totals_ms: list[float]) -> dict:
+    """The server's own compute (``timings_ms.total``) of the answers a load run received."""
+    return {"server_compute_p50_ms": round(float(np.median(totals_ms)), 3) if totals_ms else None,
+            "server_compute_answers": len(totals_ms)}
+
+
+# The bodies in turn; every answer's timings_ms.total is kept (per wrk thread) and printed
+# at the end, so the latency and the server's compute come from the same requests.
 WRK_SCRIPT = """
 local bodies, i = {}, 0
 for line in io.lines(os.getenv("GRASPQ_BODIES")) do bodies[#bodies + 1] = line end
+local threads = {}
+function setup(thread) table.insert(threads, thread) end
+totals = {}
 request = function()
   i = i % #bodies + 1
   return wrk.format("POST", "/v1/quality", {["Content-Type"] = "application/json"}, bodies[i])
+end
+response = function(status, headers, body)
+  local t = body:match('"total":%s*([%d%.eE%+%-]+)')
+  if t then totals[#totals + 1] = tonumber(t) end
+end
+done = function(summary, latency, requests)
+  for _, th in ipairs(threads) do
+    for _, v in ipairs(th:get("totals") or {}) do io.write("TOTAL ", v, "\\n") end
+  end
 end
 """
 
@@ -137,9 +161,10 @@ def drive_wrk(url: str, bodies: list[dict], concurrency: int, duration: float) -
                               "--latency", "-s", str(script), url],
                              env=env, check=True, capture_output=True, text=True).stdout
     w = wrk_report(out)
+    totals = [float(line.split()[1]) for line in out.splitlines() if line.startswith("TOTAL ")]
     return {"requests": w["requests"], "errors": w["non_2xx"] + w["transport_errors"], "seconds": duration,
             "throughput_rps": w["throughput_rps"], "p50_ms": round(w["p50_ms"], 3),
-            "p99_ms": round(w["p99_ms"], 3), "mean_ms": round(w["mean_ms"], 3)}
+            "p99_ms": round(w["p99_ms"], 3), "mean_ms": round(w["mean_ms"], 3), **compute_of(totals)}
 
 
 def timed_loop(call, bodies: list[dict], duration: float) -> dict:
@@ -192,17 +217,6 @@ def compute_and_direct(url: str, bodies: list[dict], requests: int = 400) -> tup
     return stats(totals, sum(totals), 0), stats(calls, sum(calls), 0)
 
 
-def compute_around(url: str, bodies: list[dict], run, requests: int = 200) -> tuple[dict, dict]:
-    """``run()`` (a load at concurrency 1) with the server's compute sampled just before
-    and just after it: the latency and the compute it is compared with, in the same minute."""
-    with httpx.Client(base_url=url, timeout=30) as client:
-        before = server_totals(client, bodies, requests)
-        out = run()
-        after = server_totals(client, bodies, requests)
-    both = before + after
-    return out, stats(both, sum(both), 0)
-
-
 def direct_call():
     """The computation of a request called directly in-process: ``make_grasp`` on the
     request's arrays and the measures (no request model, no input pipeline, no JSON)."""
@@ -234,10 +248,9 @@ def workload(name: str, metrics: list[str] | None) -> list[dict]:
 
 def summary(http: dict, local: dict) -> dict:
     c1, c8 = http["concurrency_1"], http["concurrency_8"]
-    compute = http["server_compute_around_concurrency_1"]
     return {
         "http": http,
-        "ratio_p50_http_c1_over_server_compute": round(c1["p50_ms"] / compute["p50_ms"], 2),
+        "ratio_p50_http_c1_over_server_compute": round(c1["p50_ms"] / c1["server_compute_p50_ms"], 2),
         "ratio_p50_http_c1_over_in_process": round(c1["p50_ms"] / local["p50_ms"], 2),
         "ratio_throughput_in_process_over_http_c1": round(local["throughput_rps"] / c1["throughput_rps"], 2),
         "ratio_throughput_http_c8_over_in_process": round(c8["throughput_rps"] / local["throughput_rps"], 2),
@@ -248,8 +261,8 @@ def summary(http: dict, local: dict) -> dict:
 
 def _with_local(by_client: dict, local: dict, compute: dict, call: dict) -> dict:
     """The HTTP figures against the in-process ones; the targets of the planner's path:
-    p50 over HTTP (wrk, concurrency 1) <= 1.3x the server's own compute sampled around
-    that run, and the compute <= 1.1x the direct call taken side by side with it."""
+    p50 over HTTP (wrk, concurrency 1) <= 1.3x the server's own compute of the same
+    answers, and the compute <= 1.1x the direct call taken side by side with it."""
     clients = {c: summary(h, local) for c, h in by_client.items()}
     ratio = round(compute["p50_ms"] / call["p50_ms"], 2)
     out = {"in_process": local, "server_compute": compute, "direct_call": call,
@@ -289,9 +302,7 @@ def main() -> int:
             for client in clients:
                 run = (lambda c: asyncio.run(drive(url, bodies, c, args.duration))) if client == "httpx" \
                     else (lambda c: drive_wrk(url, bodies, c, args.duration))
-                c1, around = compute_around(url, bodies, lambda: run(1))
-                http.setdefault(name, {})[client] = {"concurrency_1": c1, "server_compute_around_concurrency_1": around,
-                                                     "concurrency_8": run(8)}
+                http.setdefault(name, {})[client] = {f"concurrency_{c}": run(c) for c in (1, 8)}
     result = {
         "benchmark": "POST /v1/quality, 4 hard contacts (mu 0.5, m 8)",
         "metrics": metrics or "all",
