@@ -112,7 +112,7 @@ class _Rows:
     p: np.ndarray | None
     A_in: np.ndarray
     b_in: np.ndarray
-    socs: list
+    socs: tuple
     below: tuple
 
 
@@ -214,7 +214,7 @@ def _program_rows(layout: ForceLayout, objective: str, cone: str, m: int, n_env:
     for a in (q, p, A_in, b_in, *below, *(x for pair in socs for x in pair)):
         if a is not None:
             a.flags.writeable = False
-    return _Rows(n, sig, q, p, A_in, b_in, socs, below)
+    return _Rows(n, sig, q, p, A_in, b_in, tuple(socs), below)  # shared: nothing may append to it
 
 
 def structure_program(layout: ForceLayout, D: int, objective: str, has_f_max: bool,

@@ -15,7 +15,8 @@ from graspq.errors import InvalidInput
 def skew(w: np.ndarray) -> np.ndarray:
     """The 3x3 matrix ``w^`` with ``w^ x = w x x`` (cross product).
 
-    Shapes: ``(..., 3) -> (..., 3, 3)``.
+    Shapes: ``(..., 3) -> (..., 3, 3)``. For finite w (the validated inputs): its zeros are
+    products with 0, so an infinite entry would leave NaN there.
 
     >>> skew(np.array([1.0, 2.0, 3.0]))
     array([[ 0., -3.,  2.],
