@@ -87,6 +87,7 @@ def mesh_bodies(count: int = 64, seed: int = 0) -> list[dict]:
 async def drive(url: str, bodies: list[dict], concurrency: int, duration: float) -> dict:
     limits = httpx.Limits(max_connections=concurrency, max_keepalive_connections=concurrency)
     latencies: list[float] = []
+    totals: list[float] = []  # the server's compute of each answer, ms
     errors = 0
     async with httpx.AsyncClient(base_url=url, limits=limits, timeout=30) as client:
         for body in bodies[:20]:  # warm up
@@ -110,7 +111,6 @@ async def drive(url: str, bodies: list[dict], concurrency: int, duration: float)
                 if ok:
                     totals.append(r.json()["timings_ms"]["total"])
 
-        totals: list[float] = []
         t0 = time.perf_counter()
         await asyncio.gather(*(worker() for _ in range(concurrency)))
         elapsed = time.perf_counter() - t0

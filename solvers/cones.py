@@ -91,11 +91,16 @@ def primitive_wrenches(grasp: Grasp, m: int = DEFAULTS.cone_edges, pyramid: str 
 def _unit_circle(m: int, pyramid: str) -> tuple[np.ndarray, np.ndarray]:
     """cos a_j and sin a_j of the m pyramid edges, scaled for the pyramid (read-only):
     the pyramid's edges in contact coordinates are ``mu (c_j, s_j)`` with normal part 1."""
+    return _circle(*_circle_key(m, pyramid))
+
+
+def _circle_key(m: int, pyramid: str) -> tuple[int, bool]:
+    """``(m, circumscribed)`` of a 3-D pyramid, validated: the key of the cached circles."""
     if pyramid not in PYRAMIDS:
         raise InvalidInput("pyramid", "unknown_pyramid", f"must be one of {PYRAMIDS}, got {pyramid!r}")
     if not isinstance(m, (int, np.integer)) or m < 3:
         raise InvalidInput("m", "out_of_range", f"a 3-D friction pyramid needs an integer of at least 3 edges, got {m!r}")
-    return _circle(int(m), pyramid == "circumscribed")
+    return int(m), pyramid == "circumscribed"
 
 
 @lru_cache(maxsize=64)
@@ -119,14 +124,14 @@ def _wrenches_3d(grasp: Grasp, m: int, pyramid: str) -> np.ndarray:
     """(N, 6, M) primitive wrenches in 3-D, written out from the contact frames' columns
     (t1, t2, n) instead of through 6x6 wrench transforms: the same numbers with a few
     array operations for one grasp or many (a single call's cost is these calls)."""
-    _unit_circle(m, pyramid)  # validates m and the pyramid
+    pairs = _pairs(*_circle_key(m, pyramid))  # (m, 2) rows [c_j, s_j]
     R = grasp.frames  # (N, k, 3, 3), columns t1, t2, n
     mu = grasp.friction[..., None, None]  # (N, k, 1, 1)
     # f_ij = n_i + mu_i (cos a_j t1_i + sin a_j t2_i) = n_i + mu_i [c_j, s_j] [t1_i; t2_i]: (N, k, m, 3)
     N, k = grasp.batch_size, grasp.num_contacts
     edges = np.empty((N, k, m, 6))
     F = edges[..., :3]
-    np.multiply(mu, np.matmul(_pairs(int(m), pyramid == "circumscribed"), np.swapaxes(R[..., :2], -1, -2)), out=F)
+    np.multiply(mu, np.matmul(pairs, np.swapaxes(R[..., :2], -1, -2)), out=F)
     F += R[..., None, :, 2]
     rel = (grasp.positions - grasp.center[:, None, :]) / grasp.torque_scale[:, None, None]  # (p - c) / rho
     cross_rows(rel, F, out=edges[..., 3:])

@@ -76,12 +76,10 @@ def ruiz_scaling(A: np.ndarray, p: np.ndarray | None, group: np.ndarray, starts:
     m, n = A.shape
     absA = np.abs(A)
     absp = None if p is None else np.abs(p)
-    if m and _balanced(absA, absp):
+    if not m or _balanced(absA, absp):
         return np.ones(m), np.ones(n)
     v = np.ones(m + n)  # [e; d] in one array: one ufunc call updates both
     e, d = v[:m], v[m:]
-    if not m:
-        return e, d
     lo, hi = bounds
     grouped = len(starts) < m
     norms = np.empty(m + n)
@@ -98,7 +96,7 @@ def ruiz_scaling(A: np.ndarray, p: np.ndarray | None, group: np.ndarray, starts:
         np.sqrt(norms, out=norms)
         np.divide(v, norms, out=v, where=norms > 0)
         np.minimum(np.maximum(v, lo, out=v), hi, out=v)  # clip: np.clip costs more on arrays this small
-    return e.copy(), d.copy()
+    return e, d
 
 
 def _balanced(absA: np.ndarray, absp: np.ndarray | None) -> bool:
