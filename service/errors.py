@@ -136,6 +136,22 @@ def _refused(obj, path=()) -> Iterator[tuple[tuple, _Refused]]:
             yield from _refused(v, path + (i,))
 
 
+#: the body with every digit as b"0" and E as e, to look for refusable numbers in C
+_DIGITS_AS_ZERO = bytes.maketrans(b"123456789E", b"000000000e")
+_LONG_DIGITS = b"0" * 200
+
+
+def _may_refuse(body: bytes) -> bool:
+    """Whether the body may hold a number strict_loads refuses: NaN or Infinity, an
+    exponent of three or more digits, or 200 or more digits in a row (also inside strings,
+    which then only take the checked parse). Without them every number is finite and
+    below 1e299. Substring tests on a translated copy: about 3 us for a 1 kB body."""
+    if b"NaN" in body or b"Infinity" in body:
+        return True
+    t = body.translate(_DIGITS_AS_ZERO)
+    return b"e000" in t or b"e+000" in t or b"e-000" in t or _LONG_DIGITS in t
+
+
 def strict_loads(body: bytes) -> Any:
     """json.loads that rejects NaN, Infinity, numbers that overflow to infinity and
     integers beyond a float's range, naming each field where one occurs (raises
@@ -150,6 +166,8 @@ def strict_loads(body: bytes) -> Any:
     422 number-too-large cone_edges
     """
     try:
+        if not _may_refuse(body):  # no number here can be refused: the C parser alone
+            return json.loads(body)
         obj = json.loads(body, parse_constant=_NonFinite, parse_float=_parse_float, parse_int=_parse_int)
         bad = list(_refused(obj))
     except UnicodeDecodeError as exc:

@@ -8,6 +8,7 @@ import json
 import typing
 
 import pytest
+from hypothesis import given, settings, strategies as st
 from fastapi.testclient import TestClient
 from pydantic import BaseModel, ValidationError
 
@@ -217,3 +218,42 @@ def test_query_enumerations_are_case_insensitive(http):
     # an unknown value is still refused, by name
     assert_problem(http.post("/v1/meshes", params={"format": "stl", "units": "Furlong"}, content=data,
                              headers={"content-type": "application/octet-stream"}), 422, "units")
+
+
+# ------------------------------------------- strict_loads: the fast path and the checked parse
+
+_NUMBER_TEXT = st.one_of(
+    st.floats(allow_nan=False, allow_infinity=False).map(repr),
+    st.integers().map(str),
+    st.builds(lambda m, e, sign, E: f"{m}{E}{sign}{e}", st.integers(-999, 999),
+              st.integers(0, 1200), st.sampled_from(["", "+", "-"]), st.sampled_from(["e", "E"])),
+    st.builds(lambda n, e: "1" + "0" * n + e, st.integers(0, 400), st.sampled_from(["", ".5", "e2", "e-2"])),
+    st.sampled_from(["NaN", "Infinity", "-Infinity", "1e308", "1.7976931348623157e308", "2e308"]))
+
+
+def _checked_only(body: bytes):
+    """The parse strict_loads falls back to, run on every body: (value, None) or (None, kind)."""
+    from graspq.service.errors import _NonFinite, _parse_float, _parse_int, _refused
+
+    obj = json.loads(body, parse_constant=_NonFinite, parse_float=_parse_float, parse_int=_parse_int)
+    bad = list(_refused(obj))
+    return (None, True) if bad else (obj, None)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(_NUMBER_TEXT, min_size=1, max_size=6), st.text(max_size=12))
+def test_strict_loads_fast_path_answers_as_the_checked_parse(numbers, text):
+    """Bodies that may hold a refusable number take the checked parse; the others the C
+    parser alone. Either way the answer (value or 422) is the checked parse's."""
+    from graspq.service.errors import ProblemError, strict_loads
+
+    body = json.dumps({"s": text}).encode()[:-1] + b', "x": [' + ", ".join(numbers).encode() + b"]}"
+    expected, refused = _checked_only(body)
+    try:
+        got = strict_loads(body)
+    except ProblemError as e:
+        assert refused, body
+        assert e.status_code == 422
+        return
+    assert not refused, body
+    assert got == expected

@@ -53,14 +53,17 @@ class LoadShedMiddleware:
             self._slots = asyncio.Semaphore(self.max_inflight)
         if self.active >= self.max_inflight and self.waiting >= self.max_queue:
             return await self._shed(scope, send, "queue_full")
-        self.waiting += 1
         t0 = time.monotonic()
-        try:
-            await asyncio.wait_for(self._slots.acquire(), self.queue_timeout_s)
-        except asyncio.TimeoutError:
-            return await self._shed(scope, send, "queue_timeout")
-        finally:
-            self.waiting -= 1
+        if self._slots.locked():  # wait for a slot, at most queue_timeout_s
+            self.waiting += 1
+            try:
+                await asyncio.wait_for(self._slots.acquire(), self.queue_timeout_s)
+            except asyncio.TimeoutError:
+                return await self._shed(scope, send, "queue_timeout")
+            finally:
+                self.waiting -= 1
+        else:  # a free slot: taken at once, without the task wait_for would start
+            await self._slots.acquire()
         self.active += 1
         scope.setdefault("state", {})["queued_ms"] = (time.monotonic() - t0) * 1e3
         try:
