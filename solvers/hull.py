@@ -56,7 +56,7 @@ def _interval(points: np.ndarray) -> Facets:
     return Facets(np.array([[1.0], [-1.0]]), np.array([hi, -lo]), hi - lo, True)
 
 
-def facets_qhull(points: np.ndarray, premerge: bool = True) -> Facets:
+def facets_qhull(points: np.ndarray, premerge: bool = True, checked: bool = True) -> Facets:
     """Facets by scipy's qhull (options as scipy's defaults).
 
     ``premerge=False`` runs qhull without merging coplanar facets ('Q0'): two to three
@@ -64,6 +64,9 @@ def facets_qhull(points: np.ndarray, premerge: bool = True) -> Facets:
     with the same facet planes (each through input points), so the same epsilon. The
     triangulation of coplanar facets may then overlap, so volumes need the default.
     A precision error falls back to the default run.
+    ``checked=False`` (with ``premerge=False``) takes the 'Q0' run without the test that
+    every point is inside every facet (:func:`holds`), for the rounds of an expanding
+    loop that only choose the next points; a loop takes its answer from checked facets.
     """
     points = np.asarray(points, dtype=float)
     M, D = points.shape
@@ -74,7 +77,7 @@ def facets_qhull(points: np.ndarray, premerge: bool = True) -> Facets:
     if not premerge:
         try:
             eq = ConvexHull(points, qhull_options="Q0").equations
-            if holds(eq, points):
+            if not checked or holds(eq, points):
                 return Facets(eq[:, :-1], -eq[:, -1], float("nan"), True)
         except (QhullError, ValueError):
             pass
@@ -97,6 +100,11 @@ def holds(equations: np.ndarray, points: np.ndarray, rtol: float = 1e-9) -> bool
     flipped facet and no error; its facets are then not taken."""
     scale = max(float(np.abs(points).max()), 1e-300)
     return float((points @ equations[:, :-1].T + equations[:, -1]).max()) <= rtol * scale
+
+
+def facets_hold(f: Facets, points: np.ndarray) -> bool:
+    """:func:`holds` for facets already read: every point (M, D) inside every facet."""
+    return holds(np.hstack([f.normals, -f.offsets[:, None]]), points)
 
 
 def facets_enumerate(points: np.ndarray, tol: float = 1e-10) -> Facets:
@@ -156,16 +164,47 @@ def _facet_measure(points: np.ndarray, u: np.ndarray) -> float:
         return 0.0
 
 
-def hull_facets(points: np.ndarray, backend: str = "qhull", premerge: bool = True) -> Facets:
+def hull_facets(points: np.ndarray, backend: str = "qhull", premerge: bool = True,
+                checked: bool = True) -> Facets:
     """Facets of conv(points) for points (M, D), by the chosen backend.
 
-    ``premerge=False`` (qhull only) trades the volume for speed; see :func:`facets_qhull`.
+    ``premerge=False`` (qhull only) trades the volume for speed, ``checked=False`` also
+    the test of its facets; see :func:`facets_qhull`.
     """
     if backend == "qhull":
-        return facets_qhull(points, premerge)
+        return facets_qhull(points, premerge, checked)
     if backend == "enumerate":
         return facets_enumerate(points)
     raise InvalidInput("backend", "unknown_backend", f"unknown hull backend {backend!r}; expected one of {HULL_BACKENDS}")
+
+
+def simplex_facets(points: np.ndarray) -> Facets | None:
+    """The D + 1 facets of the simplex with vertices points (D + 1, D), or None when they
+    are affinely dependent (or nearly: 1-norm condition number above 1e10).
+
+    Facet i is opposite vertex i: with ``[x, 1] @ inv([points, 1]) = lambda(x)`` the
+    barycentric coordinates, lambda_i(x) = a_i . x + b_i >= 0 inside, so the outward
+    normal is -a_i / |a_i| and the offset b_i / |a_i|. One 7x7 inverse in 6-D, where a
+    qhull run costs about 80 us.
+
+    >>> f = simplex_facets(np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]))
+    >>> np.round(f.offsets, 6).tolist()
+    [0.707107, 0.0, 0.0]
+    """
+    M, D = points.shape
+    if M != D + 1:
+        raise ValueError(f"a simplex in {D}-D has {D + 1} vertices, got {M}")
+    lifted = np.ones((M, M))
+    lifted[:, :D] = points
+    try:
+        inv = np.linalg.inv(lifted)
+    except np.linalg.LinAlgError:
+        return None
+    if np.abs(lifted).sum(axis=0).max() * np.abs(inv).sum(axis=0).max() > 1e10:
+        return None
+    a, b = inv[:D].T, inv[D]
+    norm = np.sqrt((a * a).sum(axis=1))
+    return Facets(-a / norm[:, None], b / norm, float("nan"), True)
 
 
 def hull_vertices(points: np.ndarray) -> np.ndarray:
@@ -249,10 +288,13 @@ class GrowingHull:
                 self._hull.close()
             self._hull = self._start()  # a new incremental run on all points, else full hulls
 
-    def facets(self) -> Facets:
+    def facets(self, checked: bool = True) -> Facets:
+        """The hull's facets. ``checked=False`` skips the test that every point is inside
+        every facet (:func:`holds`, a tenth of an expanding loop's time), for rounds
+        that only choose the next points; a loop must take its answer from checked facets."""
         if self._hull is not None:
             eq = self._hull.get_simplex_facet_array()[2] if self._raw else self._hull.equations
-            if holds(eq, self.points):
+            if not checked or holds(eq, self.points):
                 return Facets(eq[:, :-1], -eq[:, -1], float("nan"), True)
             self._hull.close()  # a flipped facet (see holds): this run is done, the next add starts anew
             self._hull = None

@@ -48,7 +48,7 @@ from .cones import primitive_wrenches
 from .contacts import Grasp
 from .frames import conditioned, covector_back
 from .grasp_map import numerical_rank
-from .hull import Facets, GrowingHull, hull_facets, hull_vertices
+from .hull import Facets, GrowingHull, facets_hold, hull_facets, hull_vertices, simplex_facets
 from .program import ConvexProgram
 
 
@@ -85,8 +85,9 @@ def in_frame(f: Facets, frame: np.ndarray | None) -> Facets:
     """The facets of a hull of wrenches w' = A w as facets of the hull of w (``frame`` = A)."""
     if frame is None or not f.full or f.offsets.size == 0:
         return f
-    normals, _ = covector_back(frame, f.normals)
-    return Facets(normals, f.offsets * facet_scale(f, frame), f.volume / abs(np.linalg.det(frame)), True)
+    normals, norms = covector_back(frame, f.normals)  # offsets scale by 1 / |A^T u'| (facet_scale)
+    volume = f.volume if np.isnan(f.volume) else f.volume / abs(np.linalg.det(frame))
+    return Facets(normals, f.offsets / norms, volume, True)
 
 
 def certainly_not_closed(W: np.ndarray) -> np.ndarray:
@@ -193,15 +194,28 @@ def expanding_subset(Wg: np.ndarray, backend: str = "qhull", rtol: float = 1e-12
     if start is not None:
         chosen |= start
     best_upper = np.inf
+    # Rounds read their hulls unchecked (a first simplex by its inverse, then 'Q0' runs
+    # without holds()); a round that would answer is taken again from checked facets.
+    checked = backend != "qhull"
     while True:
-        f = hull_facets(points[chosen], backend, premerge=False) if chosen.sum() > D else None
+        n = int(chosen.sum())
+        if n <= D:
+            f = None
+        elif n == D + 1 and not checked:
+            f = simplex_facets(points[chosen])
+        else:
+            f = hull_facets(points[chosen], backend, premerge=False, checked=checked)
         if f is None or not f.full:
             if chosen.all():
+                if not checked:
+                    checked = True
+                    continue
                 return 0.0, None, chosen
             # grow a flat start by the wrench farthest along minus the current centroid
             rest = np.flatnonzero(~chosen)
             c = points[chosen].mean(axis=0)
             chosen[rest[np.argmax(points[rest] @ -c)]] = True
+            checked = backend != "qhull"
             continue
         h = f.normals @ Wg
         j = np.argmax(h, axis=1)
@@ -211,18 +225,25 @@ def expanding_subset(Wg: np.ndarray, backend: str = "qhull", rtol: float = 1e-12
         near = int(np.argmin(offsets))
         lower = float(offsets[near])
         own = f.offsets[near]  # the nearest facet's offset where the hull was taken
-        if lower > 0:
+        if lower > 0:  # (h_P along any unit direction bounds eps(P), checked facets or not)
             best_upper = min(best_upper, float((h_p * scale).min()))
-            if best_upper - lower <= rtol * max(1.0, own) * scale[near]:
-                return lower, _normal(f, frame, near), chosen
         supported = h_p <= f.offsets + rtol * max(1.0, abs(own))
-        if lower <= 0 and (supported & (f.offsets <= 0)).any():
-            return 0.0, None, chosen  # a facet of P with the origin outside it: not closed
         grow = (offsets < best_upper) & ~supported
         new = j[grow][~chosen[j[grow]]]
+        met = lower > 0 and best_upper - lower <= rtol * max(1.0, own) * scale[near]
+        outside = lower <= 0 and bool((supported & (f.offsets <= 0)).any())
+        if (met or outside or new.size == 0) and not checked:
+            checked = True
+            if not facets_hold(f, points[chosen]):
+                continue  # a flipped facet: this round again, by the checked path
+        if met:
+            return lower, _normal(f, frame, near), chosen
+        if outside:
+            return 0.0, None, chosen  # a facet of P with the origin outside it: not closed
         if new.size == 0:
             return (lower, _normal(f, frame, near), chosen) if lower > 0 else (0.0, None, chosen)
         chosen[new] = True
+        checked = backend != "qhull"
 
 
 def _normal(f: Facets, frame: np.ndarray | None, i: int) -> np.ndarray:
@@ -458,11 +479,13 @@ def epsilon_linf_single(W: np.ndarray, counts: list[int], backend: str = "qhull"
     points = W.T[start] if start is not None else W.T.copy()
     hull = GrowingHull(points) if backend == "qhull" else None
     best_upper = np.inf
+    checked = hull is None  # rounds read the incremental hull unchecked; answers come checked
     for _ in range(max_iter):
-        facets = hull.facets() if hull is not None else hull_facets(points, backend, premerge=False)
-        if not facets.full:
-            return 0.0
-        if facets.epsilon() <= 0:
+        facets = hull.facets(checked) if hull is not None else hull_facets(points, backend, premerge=False)
+        if not facets.full or facets.epsilon() <= 0:
+            if not (checked or facets_hold(facets, hull.points)):
+                checked = True  # a flipped facet: this round again, from a checked hull
+                continue
             return 0.0
         scale = facet_scale(facets, frame)  # offsets and supports in the wrenches' own frame
         offsets = facets.offsets * scale
@@ -470,9 +493,14 @@ def epsilon_linf_single(W: np.ndarray, counts: list[int], backend: str = "qhull"
         lower, own = float(offsets[order[0]]), float(facets.offsets[order[0]])
         near = order[offsets[order] < best_upper][:per_round]
         new_points, h = linf_support(W, counts, facets.normals[near])
+        # (h_P along any unit direction bounds eps(P), checked facets or not)
         best_upper = min(best_upper, float((h * scale[near]).min(initial=np.inf)))
         if best_upper - lower <= rtol * max(1.0, own) * scale[order[0]]:
+            if not (checked or facets_hold(facets, hull.points)):
+                checked = True
+                continue
             return lower
+        checked = hull is None
         fresh = np.unique(new_points[h > facets.offsets[near] + rtol * max(1.0, own)], axis=0)
         if hull is not None:
             hull.add(fresh)

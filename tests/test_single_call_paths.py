@@ -169,3 +169,54 @@ def test_updated_solver_answers_as_a_new_one_whether_scaled_or_not(joint_scale, 
         assert a is not None
         np.testing.assert_array_equal(a, b)
         np.testing.assert_array_equal(a, c)
+
+
+# ------------------------------------------------ hulls: the first simplex, unchecked rounds
+
+@given(hnp.arrays(float, (7, 6), elements=finite), st.integers(0, 6), st.floats(0.0, 1.0))
+def test_simplex_facets_are_qhulls_facets(points, i, t):
+    """The first round's simplex by its inverse: the facet planes qhull finds (matched by
+    normal), every vertex inside all and on all but its opposite facet; None when the
+    points are affinely dependent (a vertex on the segment of two others)."""
+    from graspq.solvers.hull import facets_qhull, holds, simplex_facets
+
+    f = simplex_facets(points)
+    if f is None:
+        return
+    assert holds(np.hstack([f.normals, -f.offsets[:, None]]), points)
+    on = np.abs(points @ f.normals.T - f.offsets) <= 1e-9 * max(1.0, np.abs(points).max())
+    assert (on.sum(axis=0) == 6).all() and (~np.diag(on)).all()  # facet j misses vertex j only
+    q = facets_qhull(points, premerge=False)
+    assert len(q.offsets) == 7
+    match = np.argmax(f.normals @ q.normals.T, axis=1)
+    scale = max(1.0, np.abs(points).max())
+    np.testing.assert_allclose(f.normals, q.normals[match], atol=1e-6)
+    np.testing.assert_allclose(f.offsets, q.offsets[match], atol=1e-6 * scale)
+    flat = points.copy()
+    flat[i] = t * points[(i + 1) % 7] + (1 - t) * points[(i + 2) % 7]
+    assert simplex_facets(flat) is None
+
+
+def test_expanding_loops_answer_from_checked_facets():
+    """Rounds read unchecked hulls (the simplex, 'Q0' without holds()); answers are the
+    checked ones: the same epsilon as the brute-force facet enumeration (L1) and as the
+    hull of all of the Minkowski sum's vertices (L-infinity)."""
+    from graspq.solvers.hull import facets_qhull
+    from graspq.solvers.quality import epsilon_linf_single, expanding_subset, minkowski_vertices
+
+    rng = np.random.default_rng(11)
+
+    done = 0
+    while done < 6:
+        P = rng.normal(size=(4, 3)) * 0.05
+        N = -P / np.linalg.norm(P, axis=1, keepdims=True)
+        g = solvers.make_grasp(P, N, friction=0.6, torque_scale=0.05)
+        W = solvers.primitive_wrenches(g, 4)
+        e_fast, _, chosen = expanding_subset(W)
+        e_ref, _, _ = expanding_subset(W, backend="enumerate")
+        assert e_fast == pytest.approx(e_ref, rel=1e-9, abs=1e-12)
+        if e_fast > 0:
+            counts = [4] * 4
+            every = facets_qhull(minkowski_vertices(W, counts))  # all of the Minkowski sum's vertices
+            assert epsilon_linf_single(W, counts, start=chosen) == pytest.approx(every.epsilon(), rel=1e-9)
+            done += 1
