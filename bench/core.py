@@ -445,20 +445,26 @@ def bench_socp(rng, cfg):
 
 # --------------------------------------------------------------------------- single calls
 
-def interleaved(fns, reps):
+def interleaved(fns, reps, rotate=True):
     """Each fn once per repeat, alternating, ``reps`` times: per-fn lists of seconds (CPU
     time of this thread, which other processes on a shared machine disturb less than
-    wall time) and each fn's first output."""
+    wall time) and each fn's first output.
+
+    The order rotates every repeat, so each fn runs as often right after each other one:
+    whatever runs just after a large hull was measured 8-15 % slower (its caches cold),
+    which a fixed order charges to one side only. ``rotate=False`` keeps the order (the
+    SOCP's pair of calls, whose second must follow its first)."""
     samples = [[] for _ in fns]
     first = [None] * len(fns)
+    n = len(fns)
     for r in range(reps):
-        for j, fn in enumerate(fns):
+        for j in (np.arange(n) + r) % n if rotate else range(n):
             t0 = time.thread_time()
-            out = fn()
+            out = fns[j]()
             samples[j].append(time.thread_time() - t0)
-            if r == 0:
-                first[j] = out
-    return samples, first
+            if first[j] is None:
+                first[j] = (out,)
+    return samples, [f[0] for f in first]
 
 
 def per_grasp_ratio(num, den):
@@ -529,7 +535,7 @@ def bench_single(rng, cfg):
 
         # two calls per cvxpy rebuild: the second is not run cold after cvxpy's canonicalisation
         (c0, c, v), _ = interleaved([call, call, lambda: rebuilt_min_normal_force(G, pool.friction[i], scaled(W1[i], rho))],
-                                    max(2, reps // 2))
+                                    max(2, reps // 2), rotate=False)
         solver_ms[:] = solver_ms[1::2]
         calls.append(c)
         inside.append(solver_ms)

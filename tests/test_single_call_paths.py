@@ -220,3 +220,22 @@ def test_expanding_loops_answer_from_checked_facets():
             every = facets_qhull(minkowski_vertices(W, counts))  # all of the Minkowski sum's vertices
             assert epsilon_linf_single(W, counts, start=chosen) == pytest.approx(every.epsilon(), rel=1e-9)
             done += 1
+
+
+def test_q0_runs_through_scipys_wrapper_give_convexhulls_facets(monkeypatch):
+    """'Q0' hulls through scipy's private _Qhull (no volume, area or triangulation) give
+    the facet planes of the public ConvexHull, which is used where the wrapper is missing."""
+    from graspq.solvers import hull as H
+
+    rng = np.random.default_rng(5)
+    for _ in range(10):
+        P = rng.normal(size=(4, 3)) * 0.05
+        g = solvers.make_grasp(P, -P / np.linalg.norm(P, axis=1, keepdims=True), friction=0.5, torque_scale=0.05)
+        points = solvers.primitive_wrenches(g, 8).T
+        fast = H.facets_qhull(points, premerge=False)
+        monkeypatch.setattr(H, "_Qhull", None)
+        public = H.facets_qhull(points, premerge=False)
+        monkeypatch.undo()
+        key = lambda f: np.lexsort(np.c_[f.normals, f.offsets].round(12).T)  # noqa: E731
+        np.testing.assert_array_equal(fast.normals[key(fast)], public.normals[key(public)])
+        np.testing.assert_array_equal(fast.offsets[key(fast)], public.offsets[key(public)])
