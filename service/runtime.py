@@ -78,8 +78,16 @@ class Runtime:
             except RuntimeError:  # the loop has closed (shutdown): nobody waits any more
                 pass
 
+        def dropped(task) -> None:  # cancelled before it ran (a pool shut down): no answer will come
+            if task.cancelled():
+                try:
+                    loop.call_soon_threadsafe(done.cancel)
+                except RuntimeError:
+                    pass
+
         self.metrics.in_flight.inc()
         task = self.pool.submit(job)
+        task.add_done_callback(dropped)
         try:
             async with asyncio.timeout(self.settings.time_limit_s):
                 return await done

@@ -294,3 +294,40 @@ def test_queue_timeout_sheds(tmp_path):
         assert {assert_problem(r, 503, "request")["errors"][0]["reason"] for r in shed} <= {"queue_timeout", "queue_full"}
     finally:
         server.stop()
+
+
+def test_runtime_run_hands_back_results_errors_limits_and_drops():
+    """Runtime.run, the thread hop of every computation: the worker's result, its exception,
+    503 past the time limit (the running thread counted as abandoned until it ends), and a
+    computation the pool drops before it runs (shut down) cancels its request at once."""
+    import asyncio
+    from types import SimpleNamespace
+
+    from graspq.service.errors import ProblemError
+    from graspq.service.runtime import Metrics, Runtime
+
+    async def scenario():
+        pool = cf.ThreadPoolExecutor(1)
+        metrics = Metrics()
+        rt = Runtime(SimpleNamespace(time_limit_s=0.2, retry_after_s=1), None, pool, metrics)
+        assert await rt.run(lambda a, b: a + b, 2, 3) == 5
+        with pytest.raises(ZeroDivisionError):
+            await rt.run(lambda: 1 / 0)
+        with pytest.raises(ProblemError) as exc:
+            await rt.run(time.sleep, 0.6)
+        assert exc.value.status_code == 503
+        assert metrics.abandoned._value.get() == 1
+        await asyncio.sleep(0.6)
+        assert metrics.abandoned._value.get() == 0
+        blocker = asyncio.ensure_future(rt.run(time.sleep, 0.15))
+        queued = asyncio.ensure_future(rt.run(lambda: "never"))
+        await asyncio.sleep(0.02)
+        pool.shutdown(wait=False, cancel_futures=True)
+        t0 = time.perf_counter()
+        with pytest.raises(asyncio.CancelledError):
+            await queued
+        assert time.perf_counter() - t0 < 0.1
+        assert await blocker is None  # the one already running still answers
+        assert metrics.in_flight._value.get() == 0
+
+    asyncio.run(scenario())
