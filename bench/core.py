@@ -596,6 +596,18 @@ def bench_single(rng, cfg):
 
 # --------------------------------------------------------------------------- report
 
+def python_loop_s(n: int = 3_000_000) -> float:
+    """Seconds for n additions in a plain Python loop, least of three: how fast this
+    (shared, virtual) machine runs at the moment, to compare runs taken hours apart."""
+    best = float("inf")
+    for _ in range(3):
+        t0, s = time.perf_counter(), 0
+        for i in range(n):
+            s += i
+        best = min(best, time.perf_counter() - t0)
+    return round(best, 3)
+
+
 def machine_info():
     def ver(name):
         try:
@@ -622,6 +634,7 @@ def machine_info():
         "numpy": ver("numpy"), "scipy": ver("scipy"), "clarabel": ver("clarabel"),
         "highspy": ver("highspy"), "cvxpy": ver("cvxpy"),
         "load_average_at_end": [round(x, 2) for x in os.getloadavg()],
+        "python_loop_s_at_end": python_loop_s(),
         "blas_threads_env": {v: os.environ.get(v) for v in
                              ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")},
     }

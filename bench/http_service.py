@@ -44,6 +44,7 @@ import numpy as np
 
 import _server
 from _server import wrk_report
+from core import python_loop_s
 from graspq.api import domain
 from graspq.api import schemas as S
 
@@ -296,6 +297,7 @@ def main() -> int:
         clients.remove("wrk")
     compute: dict = {}
     calls: dict = {}
+    loop_start = python_loop_s()
     with _server.running_server(args.workers) as (url, _):
         for name, bodies in loads.items():
             compute[name], calls[name] = compute_and_direct(url, bodies)
@@ -309,6 +311,8 @@ def main() -> int:
         "run": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "cpus": os.cpu_count(),
         "cpu": platform.processor() or platform.machine(), "server_workers": args.workers,
         "duration_s": args.duration,
+        # how fast this shared machine ran at the start and end (core.py: python_loop_s)
+        "python_loop_s": {"start": loop_start, "end": python_loop_s()},
         "workloads": {name: {"grasps": len(bodies),
                              **_with_local(http[name], in_process(bodies, args.duration), compute[name],
                                            calls[name])}
