@@ -690,6 +690,7 @@ def main(argv=None):
 
     t0 = time.perf_counter()
     load_before = [round(x, 2) for x in os.getloadavg()]
+    loop_before = python_loop_s()
     rng = np.random.default_rng(args.seed)
     log(f"{'quick' if args.quick else 'full'} run, seed {args.seed}")
     contention = {}
@@ -709,6 +710,7 @@ def main(argv=None):
     if args.single_only:
         text = json.dumps({"benchmark": "graspq-core-single", "seed": args.seed, "single_call": single_calls,
                            "machine": {**machine_info(), "load_average_at_start": load_before,
+                                       "python_loop_s_at_start": loop_before,
                                        "contention_by_section": contention}}, indent=2)
         out_path = args.out or ROOT / "bench" / "results" / "core-single.json"
         out_path.write_text(text + "\n")
@@ -723,7 +725,7 @@ def main(argv=None):
         "seed": args.seed,
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
         "machine": {**machine_info(), "load_average_at_start": load_before,
-                    "contention_by_section": contention},
+                    "python_loop_s_at_start": loop_before, "contention_by_section": contention},
         "setup": {
             "objects": {"box_half_extents_m": BOX_HALF.tolist(), "sphere_radius_m": SPHERE_R,
                         "mix": "half box, half sphere, shuffled",
