@@ -128,7 +128,10 @@ def holds(equations: np.ndarray, points: np.ndarray, rtol: float = 1e-9) -> bool
 
 
 def facets_hold(f: Facets, points: np.ndarray) -> bool:
-    """:func:`holds` for facets already read: every point (M, D) inside every facet."""
+    """:func:`holds` for facets already read: every point (M, D) inside every facet
+    (vacuously for none: a flat set's facets)."""
+    if f.offsets.size == 0:
+        return True
     return holds(np.hstack([f.normals, -f.offsets[:, None]]), points)
 
 

@@ -195,7 +195,8 @@ def expanding_subset(Wg: np.ndarray, backend: str = "qhull", rtol: float = 1e-12
         chosen |= start
     best_upper = np.inf
     # Rounds read their hulls unchecked (a first simplex by its inverse, then 'Q0' runs
-    # without holds()); a round that would answer is taken again from checked facets.
+    # without holds()); a round that would answer tests its facets first, and is taken
+    # again by the checked path when one is flipped.
     checked = backend != "qhull"
     while True:
         n = int(chosen.sum())
