@@ -445,20 +445,36 @@ def bench_socp(rng, cfg):
 
 # --------------------------------------------------------------------------- single calls
 
+def williams_orders(n: int) -> list[list[int]]:
+    """Orders of n functions in which each runs as often just after each other one (a
+    Williams design: n rows for even n, 2n for odd n; first row 0, 1, n-1, 2, n-2, ...,
+    the others shifted, and for odd n their reverses too)."""
+    first, lo, hi = [0], 1, n - 1
+    while len(first) < n:
+        first.append(lo)
+        lo += 1
+        if len(first) < n:
+            first.append(hi)
+            hi -= 1
+    rows = [[(x + r) % n for x in first] for r in range(n)]
+    return rows + [row[::-1] for row in rows] if n % 2 else rows
+
+
 def interleaved(fns, reps, rotate=True):
     """Each fn once per repeat, alternating, ``reps`` times: per-fn lists of seconds (CPU
     time of this thread, which other processes on a shared machine disturb less than
     wall time) and each fn's first output.
 
-    The order rotates every repeat, so each fn runs as often right after each other one:
-    whatever runs just after a large hull was measured 8-15 % slower (its caches cold),
-    which a fixed order charges to one side only. ``rotate=False`` keeps the order (the
-    SOCP's pair of calls, whose second must follow its first)."""
+    The order changes every repeat (:func:`williams_orders`), so each fn runs as often
+    right after each other one: whatever runs just after a large hull was measured
+    8-15 % slower (its caches cold), which a fixed order charges to one side only.
+    ``rotate=False`` keeps the order (the SOCP's pair of calls, whose second must follow
+    its first)."""
     samples = [[] for _ in fns]
     first = [None] * len(fns)
-    n = len(fns)
+    orders = williams_orders(len(fns)) if rotate else [list(range(len(fns)))]
     for r in range(reps):
-        for j in (np.arange(n) + r) % n if rotate else range(n):
+        for j in orders[r % len(orders)]:
             t0 = time.thread_time()
             out = fns[j]()
             samples[j].append(time.thread_time() - t0)

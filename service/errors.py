@@ -142,7 +142,7 @@ _LONG_DIGITS = b"0" * 200
 
 
 def _may_refuse(body: bytes) -> bool:
-    """Whether the body may hold a number strict_loads refuses: NaN or Infinity, an
+    """Whether a UTF-8 body may hold a number strict_loads refuses: NaN or Infinity, an
     exponent of three or more digits, or 200 or more digits in a row (also inside strings,
     which then only take the checked parse). Without them every number is finite and
     below 1e299. Substring tests on a translated copy: about 3 us for a 1 kB body."""
@@ -166,7 +166,7 @@ def strict_loads(body: bytes) -> Any:
     422 number-too-large cone_edges
     """
     try:
-        if not _may_refuse(body):  # no number here can be refused: the C parser alone
+        if json.detect_encoding(body) == "utf-8" and not _may_refuse(body):  # nothing to refuse: C alone
             return json.loads(body)
         obj = json.loads(body, parse_constant=_NonFinite, parse_float=_parse_float, parse_int=_parse_int)
         bad = list(_refused(obj))

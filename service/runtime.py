@@ -85,17 +85,26 @@ class Runtime:
                 except RuntimeError:
                     pass
 
-        self.metrics.in_flight.inc()
-        task = self.pool.submit(job)
-        task.add_done_callback(dropped)
-        try:
-            async with asyncio.timeout(self.settings.time_limit_s):
-                return await done
-        except TimeoutError:
+        def give_up() -> None:
             if not task.cancel():  # already running: a thread cannot be stopped, so count it until it ends
                 self.metrics.abandoned.inc()
                 task.add_done_callback(lambda _: self.metrics.abandoned.dec())
+
+        self.metrics.in_flight.inc()
+        task = self.pool.submit(job)
+        task.add_done_callback(dropped)
+        limit = asyncio.timeout(self.settings.time_limit_s)
+        try:
+            async with limit:
+                return await done
+        except TimeoutError:
+            if not limit.expired():  # fn's own TimeoutError: its error, not the time limit
+                raise
+            give_up()
             raise self._time_limit() from None
+        except asyncio.CancelledError:  # the request went away (a disconnect, a shutdown): so does its job
+            give_up()
+            raise
         finally:
             self.metrics.in_flight.dec()
 

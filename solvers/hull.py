@@ -228,7 +228,7 @@ def simplex_facets(points: np.ndarray) -> Facets | None:
         inv = np.linalg.inv(lifted)
     except np.linalg.LinAlgError:
         return None
-    if np.abs(lifted).sum(axis=0).max() * np.abs(inv).sum(axis=0).max() > 1e10:
+    if not np.abs(lifted).sum(axis=0).max() * np.abs(inv).sum(axis=0).max() <= 1e10:  # (NaN too)
         return None
     a, b = inv[:D].T, inv[D]
     norm = np.sqrt((a * a).sum(axis=1))

@@ -48,7 +48,7 @@ from .cones import primitive_wrenches
 from .contacts import Grasp
 from .frames import conditioned, covector_back
 from .grasp_map import numerical_rank
-from .hull import Facets, GrowingHull, facets_hold, hull_facets, hull_vertices, simplex_facets
+from .hull import Facets, GrowingHull, facets_hold, holds, hull_facets, hull_vertices, simplex_facets
 from .program import ConvexProgram
 
 
@@ -501,6 +501,9 @@ def epsilon_linf_single(W: np.ndarray, counts: list[int], backend: str = "qhull"
                 checked = True
                 continue
             return lower
+        if not checked and not holds(np.hstack([facets.normals[near], -facets.offsets[near, None]]), hull.points):
+            checked = True  # a facet refined here is flipped: its support points may be in the hull already
+            continue
         checked = hull is None
         fresh = np.unique(new_points[h > facets.offsets[near] + rtol * max(1.0, own)], axis=0)
         if hull is not None:

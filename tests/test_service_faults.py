@@ -242,8 +242,14 @@ def test_request_time_limit_answers_503(tmp_path):
             time.sleep(0.2)
             text = server.client.get("/metrics").text
         assert "graspq_compute_abandoned 0.0" in text
-        ok = server.client.post("/v1/forces", json={"contacts": CUBE, "external_wrenches": many[:1]})
-        assert ok.status_code == 200 and ok.json()["results"][0]["status"] == "optimal"
+        # the pool is free again: a small request answers (a few tries: at a 10 ms limit, a
+        # loaded or slowed machine can take longer for one of them)
+        for _ in range(5):
+            ok = server.client.post("/v1/forces", json={"contacts": CUBE, "external_wrenches": many[:1]})
+            if ok.status_code == 200:
+                break
+            assert_problem(ok, 503, "body")
+        assert ok.status_code == 200 and ok.json()["results"][0]["status"] == "optimal", ok.text
     finally:
         server.stop()
 
@@ -329,5 +335,25 @@ def test_runtime_run_hands_back_results_errors_limits_and_drops():
         assert time.perf_counter() - t0 < 0.1
         assert await blocker is None  # the one already running still answers
         assert metrics.in_flight._value.get() == 0
+
+        pool = cf.ThreadPoolExecutor(1)  # a request that goes away takes its queued job with it
+        rt = Runtime(SimpleNamespace(time_limit_s=5, retry_after_s=1), None, pool, metrics)
+        ran = []
+        blocker = asyncio.ensure_future(rt.run(time.sleep, 0.2))
+        queued = asyncio.ensure_future(rt.run(ran.append, 1))
+        await asyncio.sleep(0.02)
+        queued.cancel()
+        with pytest.raises(asyncio.CancelledError):
+            await queued
+        await blocker
+        await asyncio.sleep(0.05)
+        assert ran == [] and metrics.abandoned._value.get() == 0
+
+        def own_timeout():  # fn's own TimeoutError is its error, not the time limit's 503
+            raise TimeoutError("the robot's own")
+
+        with pytest.raises(TimeoutError, match="robot"):
+            await rt.run(own_timeout)
+        pool.shutdown()
 
     asyncio.run(scenario())

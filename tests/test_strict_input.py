@@ -257,3 +257,15 @@ def test_strict_loads_fast_path_answers_as_the_checked_parse(numbers, text):
         return
     assert not refused, body
     assert got == expected
+
+
+@pytest.mark.parametrize("encoding", ["utf-16", "utf-16-le", "utf-32"])
+@pytest.mark.parametrize("text", ['{"friction": NaN}', '{"friction": 1e400}', '{"seed": 1' + "0" * 400 + "}"])
+def test_strict_loads_checks_utf16_and_utf32_bodies_too(text, encoding):
+    """JSON may come as UTF-16 or UTF-32 (json.loads detects it): those bodies take the
+    checked parse, whose refusals the UTF-8 byte tests of the fast path cannot see."""
+    from graspq.service.errors import ProblemError, strict_loads
+
+    with pytest.raises(ProblemError) as e:
+        strict_loads(text.encode(encoding))
+    assert e.value.status_code == 422

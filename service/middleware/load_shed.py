@@ -51,7 +51,9 @@ class LoadShedMiddleware:
             return await self.app(scope, receive, send)
         if self._slots is None:
             self._slots = asyncio.Semaphore(self.max_inflight)
-        if self.active >= self.max_inflight and self.waiting >= self.max_queue:
+        # locked(): no free slot, or waiters ahead (also while a released slot is being handed
+        # to one, when ``active`` has already dropped)
+        if self._slots.locked() and self.waiting >= self.max_queue:
             return await self._shed(scope, send, "queue_full")
         t0 = time.monotonic()
         if self._slots.locked():  # wait for a slot, at most queue_timeout_s
