@@ -127,12 +127,13 @@ def holds(equations: np.ndarray, points: np.ndarray, rtol: float = 1e-9) -> bool
     return float((points @ equations[:, :-1].T + equations[:, -1]).max()) <= rtol * scale
 
 
-def facets_hold(f: Facets, points: np.ndarray) -> bool:
-    """:func:`holds` for facets already read: every point (M, D) inside every facet
-    (vacuously for none: a flat set's facets)."""
-    if f.offsets.size == 0:
+def facets_hold(f: Facets, points: np.ndarray, rows=None) -> bool:
+    """:func:`holds` for facets already read: every point (M, D) inside every facet, or
+    inside the facets ``rows`` (indices) only; vacuously for none (a flat set's facets)."""
+    normals, offsets = (f.normals, f.offsets) if rows is None else (f.normals[rows], f.offsets[rows])
+    if offsets.size == 0:
         return True
-    return holds(np.hstack([f.normals, -f.offsets[:, None]]), points)
+    return holds(np.hstack([normals, -offsets[:, None]]), points)
 
 
 def facets_enumerate(points: np.ndarray, tol: float = 1e-10) -> Facets:

@@ -48,7 +48,7 @@ from .cones import primitive_wrenches
 from .contacts import Grasp
 from .frames import conditioned, covector_back
 from .grasp_map import numerical_rank
-from .hull import Facets, GrowingHull, facets_hold, holds, hull_facets, hull_vertices, simplex_facets
+from .hull import Facets, GrowingHull, facets_hold, hull_facets, hull_vertices, simplex_facets
 from .program import ConvexProgram
 
 
@@ -501,7 +501,7 @@ def epsilon_linf_single(W: np.ndarray, counts: list[int], backend: str = "qhull"
                 checked = True
                 continue
             return lower
-        if not checked and not holds(np.hstack([facets.normals[near], -facets.offsets[near, None]]), hull.points):
+        if not checked and not facets_hold(facets, hull.points, rows=near):
             checked = True  # a facet refined here is flipped: its support points may be in the hull already
             continue
         checked = hull is None
