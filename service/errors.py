@@ -145,7 +145,7 @@ def _may_refuse(body: bytes) -> bool:
     """Whether a UTF-8 body may hold a number strict_loads refuses: NaN or Infinity, an
     exponent of three or more digits, or 200 or more digits in a row (also inside strings,
     which then only take the checked parse). Without them every number is finite and
-    below 1e299. Substring tests on a translated copy: about 3 us for a 1 kB body."""
+    below 1e299. Substring tests on a translated copy: about 6 us for a 760-byte body."""
     if b"NaN" in body or b"Infinity" in body:
         return True
     t = body.translate(_DIGITS_AS_ZERO)
