@@ -31,6 +31,11 @@ class Facets:
     offsets: np.ndarray  # (F,)   u . x <= h on the hull
     volume: float
     full: bool  # the points span the space (a proper D-dimensional hull)
+    # A joggled run ('QJ', :func:`facets_joggled`): its planes are those of points moved
+    # by up to ``joggle``; ``vertices`` (F, D) index each facet's input points, through
+    # which :func:`exact_nearest` lays the exact planes. 0 and None for exact planes.
+    joggle: float = 0.0
+    vertices: np.ndarray | None = None
 
     def epsilon(self) -> float:
         """Distance from the origin to the nearest facet plane; <= 0 if outside."""
@@ -61,7 +66,8 @@ def _interval(points: np.ndarray) -> Facets:
     return Facets(np.array([[1.0], [-1.0]]), np.array([hi, -lo]), hi - lo, True)
 
 
-def facets_qhull(points: np.ndarray, premerge: bool = True, checked: bool = True) -> Facets:
+def facets_qhull(points: np.ndarray, premerge: bool = True, checked: bool = True,
+                 joggle: bool = False) -> Facets:
     """Facets by scipy's qhull (options as scipy's defaults).
 
     ``premerge=False`` runs qhull without merging coplanar facets ('Q0'): two to three
@@ -72,6 +78,9 @@ def facets_qhull(points: np.ndarray, premerge: bool = True, checked: bool = True
     ``checked=False`` (with ``premerge=False``) takes the 'Q0' run without the test that
     every point is inside every facet (:func:`holds`), for the rounds of an expanding
     loop that only choose the next points; a loop takes its answer from checked facets.
+    Unchecked, a precision error of the 'Q0' run is followed by a joggled one
+    (:func:`facets_joggled`: planes within its ``joggle`` of the hull's, at the cost of a
+    'Q0' run), and ``joggle=True`` runs that alone (a loop whose 'Q0' runs have failed).
     """
     points = np.asarray(points, dtype=float)
     M, D = points.shape
@@ -80,12 +89,19 @@ def facets_qhull(points: np.ndarray, premerge: bool = True, checked: bool = True
     if M <= D:
         return Facets(np.zeros((0, D)), np.zeros(0), 0.0, False)
     if not premerge:
-        try:
-            eq = _q0_equations(points)
-            if not checked or holds(eq, points):
-                return Facets(eq[:, :-1], -eq[:, -1], float("nan"), True)
-        except (QhullError, ValueError):
-            pass
+        if not (joggle and not checked):
+            try:
+                eq = q0_equations(points)
+                if not checked or holds(eq, points):
+                    return Facets(eq[:, :-1], -eq[:, -1], float("nan"), True)
+            except (QhullError, ValueError):
+                pass
+        if not checked:
+            if affine_rank(points) < D:  # a flat set (the error it gave 'Q0'): joggling would hide it
+                return Facets(np.zeros((0, D)), np.zeros(0), 0.0, False)
+            f = facets_joggled(points)
+            if f is not None:
+                return f
     try:
         hull = ConvexHull(points)
     except (QhullError, ValueError):
@@ -98,7 +114,7 @@ def facets_qhull(points: np.ndarray, premerge: bool = True, checked: bool = True
     return Facets(eq[:, :-1], -eq[:, -1], float(hull.volume), True)
 
 
-def _q0_equations(points: np.ndarray) -> np.ndarray:
+def q0_equations(points: np.ndarray) -> np.ndarray:
     """The facet planes (F, D + 1) of a 'Q0' qhull run, ``u . x + b <= 0`` inside.
 
     Through scipy's own wrapper of qhull where it has one: ``ConvexHull`` also computes
@@ -116,6 +132,76 @@ def _q0_equations(points: np.ndarray) -> np.ndarray:
         return qh.get_simplex_facet_array()[2]
     finally:
         qh.close()
+
+
+def facets_joggled(points: np.ndarray) -> Facets | None:
+    """Facets of a joggled qhull run ('QJ') of points (M, D), or None (no such run here).
+
+    qhull moves every point by a tiny random amount (about 1e-10 of the coordinates) so
+    that no D + 1 points are coplanar: the run never stops on a precision error, where a
+    'Q0' run on a wrench set (coplanar contact by contact) sometimes does, after most of
+    its work, and costs about what a 'Q0' run costs. The planes are those of the moved
+    points: each offset is within ``joggle`` (the largest move, measured) of the hull's
+    own (the hulls are that close). Enough to choose an expanding loop's next points; an
+    answer takes its planes from :func:`exact_nearest`. Volumes are not kept (NaN)."""
+    if _Qhull is None:
+        return None
+    try:
+        qh = _Qhull(b"i", np.ascontiguousarray(points), b"QJ", required_options=b"")
+    except (TypeError, AttributeError, QhullError, ValueError):
+        return None
+    try:
+        vertices, _, eq, _, _ = qh.get_simplex_facet_array()
+        moved = qh.get_hull_points()  # the joggled coordinates qhull worked on
+    finally:
+        qh.close()
+    if moved.shape != points.shape or len(eq) == 0:
+        return None
+    d = moved - points
+    joggle = float(np.sqrt((d * d).sum(axis=1)).max())
+    return Facets(eq[:, :-1], -eq[:, -1], float("nan"), True, max(joggle, 1e-300), vertices)
+
+
+def exact_nearest(f: Facets, points: np.ndarray, weights: np.ndarray | None = None,
+                  band: float = 1e-6) -> Facets | None:
+    """The exact planes of a joggled hull's facets nearest the origin: the facets of
+    conv(points) (M, D) among them, or None when they cannot be certified.
+
+    ``weights`` (F,): "nearest" by offset x weight (a loop's distances in the wrenches' own
+    frame, :func:`quality.facet_scale`); 1 without. Each candidate (a joggled facet within
+    ``band`` x the points' scale of the nearest) is laid through its own D input points: the joggled normal u is projected onto the
+    normals of their edges E, n = u - E^T (E E^T)^-1 E u. A candidate is kept when that
+    moves u by less than 1e-6 (its points span a facet's plane; a sliver of nearly
+    dependent points would not) and every point is inside its plane (:func:`holds`). The
+    kept planes support the hull, so none is nearer the origin than the nearest facet;
+    that facet is among them (its joggled simplices lie within the band, and they cover
+    its area, so one is well shaped) when the nearest kept offset is within twice the
+    joggle of the joggled nearest, which is checked: otherwise None.
+    """
+    if f.vertices is None or not f.full or f.offsets.size == 0:
+        return None
+    scale = max(float(np.abs(points).max()), 1e-300)
+    w = np.ones(f.offsets.size) if weights is None else weights
+    dist = f.offsets * w
+    lo = float(dist.min())
+    cand = np.flatnonzero(dist <= lo + band * scale * w)
+    V = points[f.vertices[cand]]  # (c, D, D): each candidate's vertices, unmoved
+    E = V[:, 1:] - V[:, :1]
+    u = f.normals[cand]
+    try:
+        c = np.linalg.solve(E @ E.transpose(0, 2, 1), (E @ u[:, :, None]))
+    except np.linalg.LinAlgError:
+        return None
+    n = u - (E.transpose(0, 2, 1) @ c)[:, :, 0]
+    moved = np.sqrt(((n - u) ** 2).sum(axis=1))
+    n /= np.sqrt((n * n).sum(axis=1))[:, None]
+    h = (n * V[:, 0]).sum(axis=1)
+    inside = (points @ n.T - h).max(axis=0) <= 1e-9 * scale
+    keep = (moved < 1e-6) & inside
+    wk = w[cand][keep]
+    if not keep.any() or (h[keep] * wk).min() > lo + (2 * f.joggle + 1e-12 * scale) * wk.max():
+        return None
+    return Facets(n[keep], h[keep], float("nan"), True)
 
 
 def holds(equations: np.ndarray, points: np.ndarray, rtol: float = 1e-9) -> bool:
@@ -278,10 +364,17 @@ class GrowingHull:
     time). Where that wrapper is missing or changed, the public class is used.
     """
 
-    def __init__(self, points: np.ndarray):
+    def __init__(self, points: np.ndarray, fallback: bool = True):
         self.points = np.asarray(points, dtype=float)
         self._raw = _Qhull is not None
+        self._fallback = fallback
         self._hull = self._start()
+
+    @property
+    def ok(self) -> bool:
+        """The incremental run is alive. With ``fallback=False`` a caller that finds it
+        dead (a precision error) takes another path instead of qhull's default run."""
+        return self._hull is not None
 
     def _start(self):
         points = np.ascontiguousarray(self.points)
@@ -309,7 +402,8 @@ class GrowingHull:
         except (QhullError, ValueError):
             if self._hull is not None:
                 self._hull.close()
-            self._hull = self._start()  # a new incremental run on all points, else full hulls
+            # a new incremental run on all points, else full hulls (or none: ``fallback``)
+            self._hull = self._start() if self._fallback else None
 
     def facets(self, checked: bool = True) -> Facets:
         """The hull's facets. ``checked=False`` skips the test that every point is inside

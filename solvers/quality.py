@@ -37,6 +37,7 @@ from functools import lru_cache
 from math import gamma as gamma_fn, pi
 
 import numpy as np
+from scipy.spatial import QhullError
 
 from graspq.errors import InvalidInput
 from graspq.limits import DEFAULTS, LIMITS
@@ -48,7 +49,8 @@ from .cones import primitive_wrenches
 from .contacts import Grasp
 from .frames import conditioned, covector_back
 from .grasp_map import numerical_rank
-from .hull import Facets, GrowingHull, facets_hold, hull_facets, hull_vertices, simplex_facets
+from .hull import (Facets, GrowingHull, q0_equations, affine_rank, exact_nearest, facets_hold, facets_joggled,
+                   facets_qhull, holds, hull_facets, hull_vertices, simplex_facets)
 from .program import ConvexProgram
 
 
@@ -166,7 +168,7 @@ def nearest_facet_expanding(Wg: np.ndarray, backend: str = "qhull", rtol: float 
 
 def expanding_subset(Wg: np.ndarray, backend: str = "qhull", rtol: float = 1e-12,
                      seeds: np.ndarray | None = None, start: np.ndarray | None = None,
-                     frame: np.ndarray | None = None):
+                     frame: np.ndarray | None = None, lp: bool = False):
     """epsilon_l1, the nearest facet's outward normal (None when epsilon is 0) and the
     subset (mask (M,)) of the wrenches (D, M) whose hull the loop ended on.
 
@@ -182,6 +184,10 @@ def expanding_subset(Wg: np.ndarray, backend: str = "qhull", rtol: float = 1e-12
     ``frame`` (D, D): Wg are conditioned wrenches A w; the hulls are taken on them, the
     distances (epsilon, the bounds) and the returned normal are those of w. Whether a
     facet supports P does not depend on the frame and is tested on Wg.
+    ``lp``: the positive-span LP has not screened the set. A hull Q holding the origin
+    proves closure (Q lies in P), and closed sets' second hull almost always holds it;
+    so the LP runs only when a full hull after the first still leaves the origin
+    outside, and a zero margin answers 0 (not closed).
     """
     D, M = Wg.shape
     points = Wg.T
@@ -194,18 +200,13 @@ def expanding_subset(Wg: np.ndarray, backend: str = "qhull", rtol: float = 1e-12
     if start is not None:
         chosen |= start
     best_upper = np.inf
-    # Rounds read their hulls unchecked (a first simplex by its inverse, then 'Q0' runs
-    # without holds()); a round that would answer tests its facets first, and is taken
-    # again by the checked path when one is flipped.
+    # Rounds read their hulls unchecked (see _RoundHulls); a round that would answer tests
+    # its facets first, and is taken again by the checked path when one is flipped.
     checked = backend != "qhull"
+    hulls = _RoundHulls(points, backend)
+    full_rounds = 0
     while True:
-        n = int(chosen.sum())
-        if n <= D:
-            f = None
-        elif n == D + 1 and not checked:
-            f = simplex_facets(points[chosen])
-        else:
-            f = hull_facets(points[chosen], backend, premerge=False, checked=checked)
+        f = hulls.facets(chosen, checked)
         if f is None or not f.full:
             if chosen.all():
                 if not checked:
@@ -226,6 +227,12 @@ def expanding_subset(Wg: np.ndarray, backend: str = "qhull", rtol: float = 1e-12
         near = int(np.argmin(offsets))
         lower = float(offsets[near])
         own = f.offsets[near]  # the nearest facet's offset where the hull was taken
+        full_rounds += 1
+        if lp and lower <= 0 and full_rounds >= 2:
+            lp = False
+            margin, _, status = positive_span_lp(Wg)
+            if status == "optimal" and margin <= CLOSURE_TOL * 1e-3:
+                return 0.0, None, chosen
         if lower > 0:  # (h_P along any unit direction bounds eps(P), checked facets or not)
             best_upper = min(best_upper, float((h_p * scale).min()))
         supported = h_p <= f.offsets + rtol * max(1.0, abs(own))
@@ -233,9 +240,26 @@ def expanding_subset(Wg: np.ndarray, backend: str = "qhull", rtol: float = 1e-12
         new = j[grow][~chosen[j[grow]]]
         met = lower > 0 and best_upper - lower <= rtol * max(1.0, own) * scale[near]
         outside = lower <= 0 and bool((supported & (f.offsets <= 0)).any())
+        if (met or outside or new.size == 0) and f.joggle > 0:
+            # a joggled hull's planes are within its joggle only: the answer comes from
+            # the exact planes of its nearest facets, or from the checked path
+            exact = exact_nearest(f, points[chosen], scale)
+            if exact is None:
+                checked = True
+                continue
+            answer = _answer_exact(exact, Wg, frame, best_upper, rtol)
+            if answer is not None:
+                return (*answer, chosen)
+            grow_by = int(np.argmax(exact.normals[int(np.argmin(exact.offsets * facet_scale(exact, frame)))] @ Wg))
+            if chosen[grow_by]:  # the exact nearest plane is not supporting yet its point is in: settle it checked
+                checked = True
+                continue
+            chosen[grow_by] = True
+            continue
         if (met or outside or new.size == 0) and not checked:
             checked = True
             if not facets_hold(f, points[chosen]):
+                hulls.forget_grown()  # (if it came from the incremental run, that run is spoilt)
                 continue  # a flipped facet: this round again, by the checked path
         if met:
             return lower, _normal(f, frame, near), chosen
@@ -245,6 +269,67 @@ def expanding_subset(Wg: np.ndarray, backend: str = "qhull", rtol: float = 1e-12
             return (lower, _normal(f, frame, near), chosen) if lower > 0 else (0.0, None, chosen)
         chosen[new] = True
         checked = backend != "qhull"
+
+
+class _RoundHulls:
+    """The hull of each round of :func:`expanding_subset` over the wrenches ``points``
+    (M, D), chosen by ``chosen`` (M,): None below D + 1 of them.
+
+    Checked: :func:`hull.hull_facets` ('Q0' tested by holds(), else qhull's default).
+    Unchecked: the first simplex by its inverse; then, above GROW_MIN_WRENCHES, one
+    incremental 'Q0' run (:class:`hull.GrowingHull`) that a round adding at most
+    1 / GROW_MAX_SHARE of its set adds to, else a new one; below that, or once a 'Q0'
+    run has stopped on a precision error, new 'Q0' runs and after such an error joggled
+    ones (:func:`hull.facets_joggled`, whose answers need :func:`hull.exact_nearest`).
+    """
+
+    def __init__(self, points: np.ndarray, backend: str):
+        self.points, self.backend = points, backend
+        self.joggle = False
+        self.forget_grown()
+
+    def forget_grown(self) -> None:
+        self.grown, self.in_grown = None, np.zeros(len(self.points), bool)
+
+    def facets(self, chosen: np.ndarray, checked: bool) -> Facets | None:
+        n, D = int(chosen.sum()), self.points.shape[1]
+        if n <= D:
+            return None
+        if checked:
+            return hull_facets(self.points[chosen], self.backend, premerge=False)
+        if n == D + 1:
+            return simplex_facets(self.points[chosen])
+        if not self.joggle and n > GROW_MIN_WRENCHES:
+            added = chosen & ~self.in_grown
+            if self.grown is not None and added.sum() * GROW_MAX_SHARE <= n:
+                self.grown.add(self.points[added])
+            else:
+                self.grown = GrowingHull(self.points[chosen], fallback=False)
+            self.in_grown = chosen.copy()
+            if self.grown.ok:
+                return self.grown.facets(checked=False)
+            self.forget_grown()  # a precision error: from now on joggled runs
+            self.joggle = True
+        f = facets_qhull(self.points[chosen], premerge=False, checked=False, joggle=self.joggle)
+        self.joggle = self.joggle or f.joggle > 0
+        return f
+
+
+def _answer_exact(exact: Facets, Wg: np.ndarray, frame: np.ndarray | None, best_upper: float,
+                  rtol: float):
+    """(epsilon, normal) from the exact nearest planes of a loop's hull Q (:func:`hull.
+    exact_nearest`), or None when its nearest facet does not support P yet (the loop goes
+    on). The nearest of them is Q's nearest facet: eps(P) = eps(Q) when the bounds meet or
+    when P has no point beyond that facet; a non-positive offset then means not closed."""
+    scale = facet_scale(exact, frame)
+    offsets = exact.offsets * scale
+    near = int(np.argmin(offsets))
+    lower, own = float(offsets[near]), float(exact.offsets[near])
+    met = lower > 0 and best_upper - lower <= rtol * max(1.0, own) * scale[near]
+    supported = float((exact.normals[near] @ Wg).max()) <= own + rtol * max(1.0, abs(own))
+    if not (met or supported):
+        return None
+    return (lower, _normal(exact, frame, near)) if lower > 0 else (0.0, None)
 
 
 def _normal(f: Facets, frame: np.ndarray | None, i: int) -> np.ndarray:
@@ -306,11 +391,14 @@ def epsilon_l1_screened(W: np.ndarray, backend: str = "qhull", screen: str = "lp
 def screened(W: np.ndarray, screen: str = "lp") -> np.ndarray:
     """Indices of the wrench sets (N, D, M) that screening does not prove not closed.
 
-    ``screen``: "none" (every set), "vector" (the numpy separation tests of
-    :func:`certainly_not_closed`) or "lp" (those, then the positive-span LP)."""
+    ``screen``: "none" (every set), "rank" (the full-rank sets), "vector" (those passing
+    the numpy separation tests of :func:`certainly_not_closed` too) or "lp" (those, then
+    the positive-span LP)."""
     W = _batch(W)
     if screen == "none":
         return np.arange(W.shape[0])
+    if screen == "rank":
+        return np.flatnonzero(numerical_rank(W) == W.shape[1])
     todo = np.flatnonzero(~certainly_not_closed(W))
     if screen != "lp":
         return todo
@@ -330,11 +418,15 @@ def nearest_facets_screened(W: np.ndarray, backend: str = "qhull", screen: str =
     W = _batch(W)
     N = W.shape[0]
     eps, normals = np.zeros(N), [None] * N
-    if screen == "lp" and single_hull(W.shape[2], edges):
-        screen = "vector"  # one hull costs no more than the LP, and it decides closure too
+    lazy = screen == "lp" and backend == "qhull"
+    if lazy:  # one hull decides closure too; the loop runs the LP only if its hulls leave it open
+        # A single grasp on the one-hull path is screened by rank only (the separation
+        # tests cost a tenth to a sixth of its call on closed grasps, and its hull decides
+        # the rest); a batch keeps them: they cost little a grasp there.
+        screen = "rank" if N == 1 and single_hull(W.shape[2], edges) else "vector"
     for g in screened(W, screen):
         eps[g], normals[g], _ = nearest_facet(W[g], backend, edges=edges,
-                                              frame=None if frames is None else frames[g])
+                                              frame=None if frames is None else frames[g], lp=lazy)
     return eps, normals
 
 
@@ -347,6 +439,14 @@ def nearest_facets_screened(W: np.ndarray, backend: str = "qhull", screen: str =
 # contacts (24 wrenches) are still one hull: 0.58 ms median and 0.69 ms worst against the
 # loop's 0.74 and 1.39 ms, and 2.2 ms for qhull's default run (8 closed grasps).
 EXPANDING_MIN_WRENCHES = 25
+# The loop's rounds of more than GROW_MIN_WRENCHES wrenches keep their hull incremental,
+# and a round adding at most 1 / GROW_MAX_SHARE of its set adds to the last round's hull:
+# 3 points added to a hull of 20 cost 0.64 ms against 1.22 ms for a new run, 1 added to 54
+# 2.7 against 10.8 ms. Measured on 12 closed grasps a cell (the call over its final hull
+# and LP, median): k = 4, m = 8 2.28 -> 2.01; k = 8, m = 8 2.24 -> 1.84; k = 6, m = 16
+# 2.47 -> 2.20; from 8 or 20 wrenches on no better.
+GROW_MIN_WRENCHES = 14
+GROW_MAX_SHARE = 3
 EXPANDING_MIN_EDGES = 8
 EXPANDING_MIN_WRENCHES_FEW_EDGES = 32
 
@@ -359,17 +459,39 @@ def single_hull(M: int, edges: int | None = None) -> bool:
 
 def nearest_facet(Wg: np.ndarray, backend: str = "qhull", seeds: np.ndarray | None = None,
                   start: np.ndarray | None = None, edges: int | None = None,
-                  frame: np.ndarray | None = None):
+                  frame: np.ndarray | None = None, lp: bool = False):
     """(epsilon_l1, outward normal of the nearest facet or None, mask of the wrenches
     whose hull gave it) of one screened set (D, M); ``seeds``, ``start`` and ``frame`` as
     for :func:`expanding_subset`. One hull of all wrenches or the expanding loop, by M and
     the pyramids' ``edges`` m (None: by M alone)."""
     if single_hull(Wg.shape[1], edges):
-        f = in_frame(hull_facets(Wg.T, backend, premerge=False), frame)
+        f = _one_hull(Wg.T, backend, frame)
         e = f.epsilon()
         everything = np.ones(Wg.shape[1], bool)
         return (e, f.nearest(), everything) if e > 0 else (0.0, None, everything)
-    return expanding_subset(Wg, backend, seeds=seeds, start=start, frame=frame)
+    return expanding_subset(Wg, backend, seeds=seeds, start=start, frame=frame, lp=lp)
+
+
+def _one_hull(points: np.ndarray, backend: str, frame: np.ndarray | None) -> Facets:
+    """Facets of conv(points) (M, D) in the wrenches' own frame, enough for epsilon and the
+    nearest facet: a checked 'Q0' run; where it stops on a precision error, the exact
+    nearest planes of a joggled run (:func:`hull.exact_nearest`); else qhull's default."""
+    if backend == "qhull":
+        try:
+            eq = q0_equations(points)
+        except (QhullError, ValueError):
+            eq = None
+        if eq is not None and holds(eq, points):
+            return in_frame(Facets(eq[:, :-1], -eq[:, -1], float("nan"), True), frame)
+        if eq is None:
+            D = points.shape[1]
+            if affine_rank(points) < D:  # flat: not closed (what 'Q0' stopped on)
+                return Facets(np.zeros((0, D)), np.zeros(0), 0.0, False)
+            jog = facets_joggled(points)
+            exact = None if jog is None else exact_nearest(jog, points, facet_scale(jog, frame))
+            if exact is not None:
+                return in_frame(exact, frame)
+    return in_frame(hull_facets(points, backend), frame)
 
 
 def hull_distance(W: np.ndarray, time_limit: float = DEFAULTS.solver_time_limit_s) -> float:
@@ -522,8 +644,9 @@ def epsilon_linf(grasp: Grasp, m: int = DEFAULTS.cone_edges, pyramid: str = "ins
     W, A = framed_wrenches(grasp, m, pyramid)
     counts = contact_wrench_counts(grasp.models, m, grasp.dim)
     out = np.zeros(len(W))
-    for g in screened(W, "lp"):
-        eps, _, start = nearest_facet(W[g], backend, edges=m, frame=A[g])
+    lazy = backend == "qhull"  # the L1 loop runs the LP only if its hulls leave closure open
+    for g in screened(W, "vector" if lazy else "lp"):
+        eps, _, start = nearest_facet(W[g], backend, edges=m, frame=A[g], lp=lazy)
         if eps > 0:  # the L1 hull's final subset holds the origin: the L-infinity loop starts there
             out[g] = epsilon_linf_single(W[g], counts, backend, start=start, frame=A[g])
     return grasp.unbatch(out)

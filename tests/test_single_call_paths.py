@@ -239,3 +239,155 @@ def test_q0_runs_through_scipys_wrapper_give_convexhulls_facets(monkeypatch):
         key = lambda f: np.lexsort(np.c_[f.normals, f.offsets].round(12).T)  # noqa: E731
         np.testing.assert_array_equal(fast.normals[key(fast)], public.normals[key(public)])
         np.testing.assert_array_equal(fast.offsets[key(fast)], public.offsets[key(public)])
+
+
+# ------------------------------------- hulls: joggled runs after a 'Q0' precision error, incremental rounds
+
+def _closed_wrench_sets(rng, m, ks, per_k, box=False):
+    """(grasp, primitive wrenches (D, M)) of random force-closed hard-contact grasps on a
+    sphere, or on a box's faces (axis-aligned normals: the coplanar sets on which 'Q0'
+    runs stop on precision errors)."""
+    half = np.array([0.04, 0.03, 0.05])
+    out = []
+    for k in ks:
+        got = 0
+        while got < per_k:
+            if box:
+                axis, side = rng.integers(0, 3, k), rng.choice([-1.0, 1.0], k)
+                P = rng.uniform(-1, 1, (k, 3)) * half
+                P[np.arange(k), axis] = side * half[axis]
+                N = np.zeros((k, 3))
+                N[np.arange(k), axis] = -side
+            else:
+                P = rng.normal(size=(k, 3))
+                P *= 0.05 / np.linalg.norm(P, axis=1, keepdims=True)
+                N = -P / 0.05 + rng.normal(size=(k, 3)) * 0.3
+                N /= np.linalg.norm(N, axis=1, keepdims=True)
+            g = solvers.make_grasp(P, N, friction=0.5, torque_scale=0.05)
+            if solvers.epsilon_l1(g, m) > 0:
+                out.append((g, solvers.primitive_wrenches(g, m)))
+                got += 1
+    return out
+
+
+def _plain_epsilon(W):
+    from graspq.solvers.hull import facets_qhull
+
+    return max(facets_qhull(W.T, premerge=True).epsilon(), 0.0)
+
+
+def test_joggled_runs_give_the_exact_nearest_facets():
+    """A joggled run's planes are within its measured joggle of the hull's; the exact
+    planes laid through the nearest facets' own points are the hull's nearest facet:
+    epsilon and its normal as qhull's default run gives them, on sets where 'Q0' stops on
+    a precision error among others, and with a frame's weights."""
+    from scipy.spatial import QhullError
+
+    from graspq.solvers import hull as H
+    from graspq.solvers.frames import conditioned
+    from graspq.solvers.quality import facet_scale, in_frame
+
+    rng = np.random.default_rng(21)
+    q0_failed = 0
+    for g, W in _closed_wrench_sets(rng, 4, (6, 8, 10, 12), 4, box=True) + _closed_wrench_sets(rng, 4, (8,), 4):
+        points = W.T
+        A = conditioned(g)[1][0]
+        Pc = (A @ W).T
+        for P in (points, Pc):
+            try:
+                H.q0_equations(P)
+            except QhullError:
+                q0_failed += 1
+        ref = H.facets_qhull(points, premerge=True)
+        jog = H.facets_joggled(points)
+        assert 0 < jog.joggle < 1e-8
+        assert abs(jog.epsilon() - ref.epsilon()) <= 2 * jog.joggle
+        exact = H.exact_nearest(jog, points)
+        assert exact.epsilon() == pytest.approx(ref.epsilon(), rel=1e-12, abs=1e-15)
+        np.testing.assert_allclose(exact.nearest(), ref.nearest(), atol=1e-9)
+        # in a conditioned frame: nearest by the original frame's distances
+        jc = H.facets_joggled(Pc)
+        ec = in_frame(H.exact_nearest(jc, Pc, facet_scale(jc, A)), A)
+        assert ec.epsilon() == pytest.approx(ref.epsilon(), rel=1e-9, abs=1e-15)
+    assert q0_failed >= 1  # the case the joggled run is for was among them
+
+
+def test_exact_nearest_refuses_planes_it_cannot_certify():
+    """Facets whose vertex indices do not span their planes (here shuffled between
+    facets) give no certified answer: None, and the callers take qhull's default run."""
+    from graspq.solvers import hull as H
+
+    rng = np.random.default_rng(4)
+    (_, W), = _closed_wrench_sets(rng, 8, (4,), 1)
+    jog = H.facets_joggled(W.T)
+    wrong = H.Facets(jog.normals, jog.offsets, jog.volume, True, jog.joggle, jog.vertices[::-1].copy())
+    near = np.argsort(jog.offsets)[:3]
+    assert not np.array_equal(wrong.vertices[near], jog.vertices[near])
+    assert H.exact_nearest(wrong, W.T) is None
+    assert H.exact_nearest(H.facets_qhull(W.T), W.T) is None  # exact planes carry no vertices
+
+
+@pytest.mark.parametrize("m", [4, 8])
+def test_loops_whose_every_q0_run_fails_answer_exactly(m, monkeypatch):
+    """With every 'Q0' run stopping on a precision error (forced), the loops' rounds are
+    joggled runs and the single-hull path's too: epsilon_L1 is still the plain hull's, to
+    rounding, closed or not, for k = 2..10."""
+    from scipy.spatial import QhullError
+
+    from graspq.solvers import hull as H
+
+    rng = np.random.default_rng(7 + m)
+    sets = _closed_wrench_sets(rng, m, (3, 5, 7, 9), 3) + _closed_wrench_sets(rng, m, (6, 10), 2, box=True)
+    for k in (2, 4, 6):  # and grasps that are mostly not closed
+        P = rng.normal(size=(6, k, 3)) * 0.05
+        N = -P / np.linalg.norm(P, axis=2, keepdims=True) + 0.4 * rng.normal(size=(6, k, 3))
+        g = solvers.make_grasp(P, N / np.linalg.norm(N, axis=2, keepdims=True), friction=0.4, torque_scale=0.05)
+        sets += [(g.select(i), solvers.primitive_wrenches(g.select(i), m)[0]) for i in range(6)]
+    ref = [float(np.ravel(solvers.epsilon_l1(g, m))[0]) for g, _ in sets]
+
+    def fail(points):
+        raise QhullError("forced precision error")
+
+    certified = []
+
+    def counted(*a, **kw):
+        out = H.exact_nearest(*a, **kw)
+        certified.append(out is not None)
+        return out
+
+    monkeypatch.setattr(H, "q0_equations", fail)
+    monkeypatch.setattr(solvers.quality, "q0_equations", fail)
+    monkeypatch.setattr(solvers.quality, "exact_nearest", counted)
+    for (g, W), r in zip(sets, ref):
+        e = float(np.ravel(solvers.epsilon_l1(g, m))[0])
+        assert e == pytest.approx(r, rel=1e-12, abs=1e-15)
+        assert e == pytest.approx(_plain_epsilon(W), rel=1e-9, abs=1e-15)
+    assert sum(r > 0 for r in ref) >= 12
+    assert sum(certified) >= 12  # the answers came from the joggled runs' exact planes
+
+
+@pytest.mark.parametrize("every_round", [True, False])
+def test_incremental_rounds_answer_as_new_hulls(every_round, monkeypatch):
+    """The loop's rounds that add a few wrenches to the last round's incremental hull give
+    the epsilon and nearest facet that new hulls give: with every round from 8 wrenches
+    on incremental, and with every incremental run failing (the joggled path then)."""
+    from graspq.solvers import hull as H
+    from graspq.solvers import quality as Q
+
+    rng = np.random.default_rng(13)
+    sets = (_closed_wrench_sets(rng, 8, (4, 6, 9), 3) + _closed_wrench_sets(rng, 4, (8, 12), 3)
+            + _closed_wrench_sets(rng, 4, (9, 12), 2, box=True))
+    ref = [Q.expanding_subset(W, rtol=1e-12) for _, W in sets]
+    monkeypatch.setattr(Q, "GROW_MIN_WRENCHES", 7)
+    monkeypatch.setattr(Q, "GROW_MAX_SHARE", 1)
+    if not every_round:
+        monkeypatch.setattr(H.GrowingHull, "_start", lambda self: None)
+    added = []
+    add = H.GrowingHull.add
+    monkeypatch.setattr(H.GrowingHull, "add", lambda self, new: (added.append(len(new)), add(self, new)))
+    for (_, W), (e_ref, n_ref, _) in zip(sets, ref):
+        e, n, _ = Q.expanding_subset(W)
+        assert e == pytest.approx(e_ref, rel=1e-12)
+        assert e == pytest.approx(_plain_epsilon(W), rel=1e-9)
+        np.testing.assert_allclose(n, n_ref, atol=1e-9)
+    assert (len(added) >= 10) == every_round  # rounds did add to the last one's hull (none when it fails)
