@@ -143,7 +143,8 @@ def facets_joggled(points: np.ndarray) -> Facets | None:
     its work, and costs about what a 'Q0' run costs. The planes are those of the moved
     points: each offset is within ``joggle`` (the largest move, measured) of the hull's
     own (the hulls are that close). Enough to choose an expanding loop's next points; an
-    answer takes its planes from :func:`exact_nearest`. Volumes are not kept (NaN)."""
+    answer takes its planes from :func:`exact_nearest`. Volumes are not kept (NaN). qhull
+    draws the moves from its own fixed seed: the same points give the same run."""
     if _Qhull is None:
         return None
     try:
@@ -169,10 +170,11 @@ def exact_nearest(f: Facets, points: np.ndarray, weights: np.ndarray | None = No
 
     ``weights`` (F,): "nearest" by offset x weight (a loop's distances in the wrenches' own
     frame, :func:`quality.facet_scale`); 1 without. Each candidate (a joggled facet within
-    ``band`` x the points' scale of the nearest) is laid through its own D input points: the joggled normal u is projected onto the
-    normals of their edges E, n = u - E^T (E E^T)^-1 E u. A candidate is kept when that
-    moves u by less than 1e-6 (its points span a facet's plane; a sliver of nearly
-    dependent points would not) and every point is inside its plane (:func:`holds`). The
+    ``band`` x the points' scale of the nearest) is laid through its own D input points:
+    the joggled normal u is projected onto the normals of their edges E,
+    n = u - E^T (E E^T)^-1 E u. A candidate is kept when that moves u by less than 1e-6
+    (its points span a facet's plane; a sliver of nearly dependent points would not) and
+    every point is inside its plane (within 1e-9 of their scale, as :func:`holds`). The
     kept planes support the hull, so none is nearer the origin than the nearest facet;
     that facet is among them (its joggled simplices lie within the band, and they cover
     its area, so one is well shaped) when the nearest kept offset is within twice the

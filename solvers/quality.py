@@ -17,9 +17,10 @@
 * the exact-cone epsilon_l1 is bracketed in :mod:`solvers.exact_cone`.
 
 Batch first: all grasps' wrenches are built by numpy at once, the grasps that are
-certainly not force closed are removed by exact vectorised separation tests (and an
-LP), and the rest go to qhull, on growing subsets of their wrenches
-(:func:`nearest_facet_expanding`) rather than on all of them at once.
+certainly not force closed are removed by exact vectorised separation tests, and the
+rest go to qhull, on growing subsets of their wrenches (:func:`expanding_subset`)
+rather than on all of them at once; a subset's hull that holds the origin proves
+closure, and the positive-span LP runs only for a set whose early hulls do not.
 
 Frames: screening and hulls work on the wrenches about the grasp's well-conditioned
 frame (:mod:`solvers.frames`; closure does not depend on the frame, their numerics
