@@ -89,7 +89,7 @@ def facets_qhull(points: np.ndarray, premerge: bool = True, checked: bool = True
     if M <= D:
         return Facets(np.zeros((0, D)), np.zeros(0), 0.0, False)
     if not premerge:
-        if not (joggle and not checked):
+        if checked or not joggle:
             try:
                 eq = q0_equations(points)
                 if not checked or holds(eq, points):

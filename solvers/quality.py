@@ -38,7 +38,6 @@ from functools import lru_cache
 from math import gamma as gamma_fn, pi
 
 import numpy as np
-from scipy.spatial import QhullError
 
 from graspq.errors import InvalidInput
 from graspq.limits import DEFAULTS, LIMITS
@@ -50,8 +49,8 @@ from .cones import primitive_wrenches
 from .contacts import Grasp
 from .frames import conditioned, covector_back
 from .grasp_map import numerical_rank
-from .hull import (Facets, GrowingHull, q0_equations, affine_rank, exact_nearest, facets_hold, facets_joggled,
-                   facets_qhull, holds, hull_facets, hull_vertices, simplex_facets)
+from .hull import (Facets, GrowingHull, exact_nearest, facets_hold, facets_qhull, hull_facets, hull_vertices,
+                   simplex_facets)
 from .program import ConvexProgram
 
 
@@ -248,10 +247,9 @@ def expanding_subset(Wg: np.ndarray, backend: str = "qhull", rtol: float = 1e-12
             if exact is None:
                 checked = True
                 continue
-            answer = _answer_exact(exact, Wg, frame, best_upper, rtol)
+            answer, grow_by = _answer_exact(exact, Wg, frame, best_upper, rtol)
             if answer is not None:
                 return (*answer, chosen)
-            grow_by = int(np.argmax(exact.normals[int(np.argmin(exact.offsets * facet_scale(exact, frame)))] @ Wg))
             if chosen[grow_by]:  # the exact nearest plane is not supporting yet its point is in: settle it checked
                 checked = True
                 continue
@@ -318,19 +316,22 @@ class _RoundHulls:
 
 def _answer_exact(exact: Facets, Wg: np.ndarray, frame: np.ndarray | None, best_upper: float,
                   rtol: float):
-    """(epsilon, normal) from the exact nearest planes of a loop's hull Q (:func:`hull.
-    exact_nearest`), or None when its nearest facet does not support P yet (the loop goes
-    on). The nearest of them is Q's nearest facet: eps(P) = eps(Q) when the bounds meet or
-    when P has no point beyond that facet; a non-positive offset then means not closed."""
+    """From the exact nearest planes of a loop's hull Q (:func:`hull.exact_nearest`):
+    (epsilon, normal), or None when Q's nearest facet does not support P yet (the loop goes
+    on), and the wrench extreme along that facet's normal (the one to add then). The
+    nearest of them is Q's nearest facet: eps(P) = eps(Q) when the bounds meet or when P
+    has no point beyond that facet; a non-positive offset then means not closed."""
     scale = facet_scale(exact, frame)
     offsets = exact.offsets * scale
     near = int(np.argmin(offsets))
     lower, own = float(offsets[near]), float(exact.offsets[near])
+    support = exact.normals[near] @ Wg
+    extreme = int(np.argmax(support))
     met = lower > 0 and best_upper - lower <= rtol * max(1.0, own) * scale[near]
-    supported = float((exact.normals[near] @ Wg).max()) <= own + rtol * max(1.0, abs(own))
+    supported = float(support[extreme]) <= own + rtol * max(1.0, abs(own))
     if not (met or supported):
-        return None
-    return (lower, _normal(exact, frame, near)) if lower > 0 else (0.0, None)
+        return None, extreme
+    return ((lower, _normal(exact, frame, near)) if lower > 0 else (0.0, None)), extreme
 
 
 def _normal(f: Facets, frame: np.ndarray | None, i: int) -> np.ndarray:
@@ -475,24 +476,17 @@ def nearest_facet(Wg: np.ndarray, backend: str = "qhull", seeds: np.ndarray | No
 
 def _one_hull(points: np.ndarray, backend: str, frame: np.ndarray | None) -> Facets:
     """Facets of conv(points) (M, D) in the wrenches' own frame, enough for epsilon and the
-    nearest facet: a checked 'Q0' run; where it stops on a precision error, the exact
-    nearest planes of a joggled run (:func:`hull.exact_nearest`); else qhull's default."""
+    nearest facet: an unchecked :func:`hull.facets_qhull` run (a 'Q0' run; after its
+    precision error a flat set's no facets, or a joggled run, whose exact nearest planes
+    :func:`hull.exact_nearest` lays), tested; qhull's default run where that fails."""
+    f = None
     if backend == "qhull":
-        try:
-            eq = q0_equations(points)
-        except (QhullError, ValueError):
-            eq = None
-        if eq is not None and holds(eq, points):
-            return in_frame(Facets(eq[:, :-1], -eq[:, -1], float("nan"), True), frame)
-        if eq is None:
-            D = points.shape[1]
-            if affine_rank(points) < D:  # flat: not closed (what 'Q0' stopped on)
-                return Facets(np.zeros((0, D)), np.zeros(0), 0.0, False)
-            jog = facets_joggled(points)
-            exact = None if jog is None else exact_nearest(jog, points, facet_scale(jog, frame))
-            if exact is not None:
-                return in_frame(exact, frame)
-    return in_frame(hull_facets(points, backend), frame)
+        f = facets_qhull(points, premerge=False, checked=False)
+        if f.joggle > 0:
+            f = exact_nearest(f, points, facet_scale(f, frame))
+        elif not facets_hold(f, points):
+            f = None  # a flipped 'Q0' facet
+    return in_frame(hull_facets(points, backend) if f is None else f, frame)
 
 
 def hull_distance(W: np.ndarray, time_limit: float = DEFAULTS.solver_time_limit_s) -> float:

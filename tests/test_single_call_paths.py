@@ -356,7 +356,6 @@ def test_loops_whose_every_q0_run_fails_answer_exactly(m, monkeypatch):
         return out
 
     monkeypatch.setattr(H, "q0_equations", fail)
-    monkeypatch.setattr(solvers.quality, "q0_equations", fail)
     monkeypatch.setattr(solvers.quality, "exact_nearest", counted)
     for (g, W), r in zip(sets, ref):
         e = float(np.ravel(solvers.epsilon_l1(g, m))[0])
