@@ -206,7 +206,10 @@ def exact_nearest(f: Facets, points: np.ndarray, weights: np.ndarray | None = No
     return Facets(n[keep], h[keep], float("nan"), True)
 
 
-def holds(equations: np.ndarray, points: np.ndarray, rtol: float = 1e-9) -> bool:
+HOLDS_RTOL = 1e-9
+
+
+def holds(equations: np.ndarray, points: np.ndarray, rtol: float = HOLDS_RTOL) -> bool:
     """Every point (M, D) on the inner side of every facet plane (F, D + 1), qhull's
     ``u . x + b <= 0``, within rounding. Without premerging ('Q0') qhull does not settle
     every precision problem, and a run, above all an incremental one, can end with a
@@ -221,7 +224,8 @@ def facets_hold(f: Facets, points: np.ndarray, rows=None) -> bool:
     normals, offsets = (f.normals, f.offsets) if rows is None else (f.normals[rows], f.offsets[rows])
     if offsets.size == 0:
         return True
-    return holds(np.hstack([normals, -offsets[:, None]]), points)
+    scale = max(float(np.abs(points).max()), 1e-300)  # as holds(), without stacking the planes
+    return float((points @ normals.T - offsets).max()) <= HOLDS_RTOL * scale
 
 
 def facets_enumerate(points: np.ndarray, tol: float = 1e-10) -> Facets:

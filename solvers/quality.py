@@ -80,7 +80,8 @@ def facet_scale(f: Facets, frame: np.ndarray | None) -> np.ndarray:
     offset, and any support value along its normal, into the original frame's."""
     if frame is None or f.offsets.size == 0:
         return np.ones(f.offsets.shape)
-    return 1.0 / covector_back(frame, f.normals)[1]
+    v = f.normals @ frame  # rows A^T u' (covector_back's, without normalising them: only |.| is needed)
+    return 1.0 / np.sqrt((v * v).sum(axis=1))
 
 
 def in_frame(f: Facets, frame: np.ndarray | None) -> Facets:
@@ -192,9 +193,11 @@ def expanding_subset(Wg: np.ndarray, backend: str = "qhull", rtol: float = 1e-12
     D, M = Wg.shape
     points = Wg.T
     n_force = 3 if D == 6 else 2
-    axes = np.vstack([np.eye(D)[:n_force], -np.eye(D)[:n_force]])  # fewest seeds measured fastest
     chosen = np.zeros(M, bool)
-    chosen[np.argmax(axes @ Wg, axis=1)] = True
+    # the wrenches extreme along +-(force axes): the fewest seeds measured fastest
+    forces = Wg[:n_force]
+    chosen[forces.argmax(axis=1)] = True
+    chosen[forces.argmin(axis=1)] = True
     if seeds is not None and len(seeds):
         chosen[np.argmax(seeds @ Wg, axis=1)] = True
     if start is not None:
