@@ -483,6 +483,19 @@ def interleaved(fns, reps, rotate=True):
     return samples, [f[0] for f in first]
 
 
+def reps_for(fns, reps: int, budget_s: float = 0.01, cap: int = 60) -> int:
+    """At least ``reps`` repeats, more for cheap calls (up to ``cap``): enough that each fn
+    takes about ``budget_s`` in all. A least-of-5 of a 0.1 ms call is one burst of another
+    process away from its value on this shared machine (k = 2 cells read 0.92x and 1.5x
+    in two runs of the same code)."""
+    longest = 0.0
+    for fn in fns:
+        t0 = time.thread_time()
+        fn()
+        longest = max(longest, time.thread_time() - t0)
+    return int(min(cap, max(reps, np.ceil(budget_s / max(longest, 1e-6)))))
+
+
 def per_grasp_ratio(num, den):
     """Median over grasps of (min over repeats of num) / (min over repeats of den)."""
     return round(float(np.median([min(a) / min(b) for a, b in zip(num, den)])), 3)
@@ -570,9 +583,9 @@ def bench_single(rng, cfg):
             for i in range(grasp.batch_size):
                 g = single(grasp, i)
                 # the baseline as in the epsilon section: primitive wrenches, then one plain hull
-                (f, p), _ = interleaved([lambda: solvers.epsilon_l1(g, m),
-                                         lambda: epsilon_l1_baseline(solvers.primitive_wrenches(g, m))],
-                                        cfg["single_hull_reps"])
+                pair = [lambda: solvers.epsilon_l1(g, m),
+                        lambda: epsilon_l1_baseline(solvers.primitive_wrenches(g, m))]
+                (f, p), _ = interleaved(pair, reps_for(pair, cfg["single_hull_reps"]))
                 fast.append(f)
                 plain.append(p)
             ratios = [min(p) / min(f) for f, p in zip(fast, plain)]
