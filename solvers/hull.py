@@ -215,7 +215,10 @@ def holds(equations: np.ndarray, points: np.ndarray, rtol: float = HOLDS_RTOL) -
     every precision problem, and a run, above all an incremental one, can end with a
     flipped facet and no error; its facets are then not taken."""
     scale = max(float(np.abs(points).max()), 1e-300)
-    return float((points @ equations[:, :-1].T + equations[:, -1]).max()) <= rtol * scale
+    # facets as rows (F, M): several times faster than (M, F) on a large hull's thousands of facets
+    d = equations[:, :-1] @ points.T
+    d += equations[:, -1:]
+    return float(d.max()) <= rtol * scale
 
 
 def facets_hold(f: Facets, points: np.ndarray, rows=None) -> bool:
@@ -225,7 +228,9 @@ def facets_hold(f: Facets, points: np.ndarray, rows=None) -> bool:
     if offsets.size == 0:
         return True
     scale = max(float(np.abs(points).max()), 1e-300)  # as holds(), without stacking the planes
-    return float((points @ normals.T - offsets).max()) <= HOLDS_RTOL * scale
+    d = normals @ points.T
+    d -= offsets[:, None]
+    return float(d.max()) <= HOLDS_RTOL * scale
 
 
 def facets_enumerate(points: np.ndarray, tol: float = 1e-10) -> Facets:

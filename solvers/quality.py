@@ -222,9 +222,6 @@ def expanding_subset(Wg: np.ndarray, backend: str = "qhull", rtol: float = 1e-12
             chosen[rest[np.argmax(points[rest] @ -c)]] = True
             checked = backend != "qhull"
             continue
-        h = f.normals @ Wg
-        j = np.argmax(h, axis=1)
-        h_p = h[np.arange(len(h)), j]
         scale = facet_scale(f, frame)  # offsets and supports in the wrenches' own frame
         offsets = f.offsets * scale
         near = int(np.argmin(offsets))
@@ -236,13 +233,22 @@ def expanding_subset(Wg: np.ndarray, backend: str = "qhull", rtol: float = 1e-12
             margin, _, status = positive_span_lp(Wg)
             if status == "optimal" and margin <= CLOSURE_TOL * 1e-3:
                 return 0.0, None, chosen
+        # P's support along a facet's normal is at least the facet's offset, so only the
+        # facets nearer than the best upper bound (ties kept) can lower it or grow the
+        # set: the supports of the others, most of a large hull's, are not needed
+        rows = (slice(None) if best_upper == np.inf else
+                np.flatnonzero(offsets <= max(best_upper + 1e-9 * max(1.0, abs(best_upper)), lower)))
+        h = f.normals[rows] @ Wg
+        j = np.argmax(h, axis=1)
+        h_p = h[np.arange(len(h)), j]
+        own_offsets = f.offsets[rows]
         if lower > 0:  # (h_P along any unit direction bounds eps(P), checked facets or not)
-            best_upper = min(best_upper, float((h_p * scale).min()))
-        supported = h_p <= f.offsets + rtol * max(1.0, abs(own))
-        grow = (offsets < best_upper) & ~supported
+            best_upper = min(best_upper, float((h_p * scale[rows]).min()))
+        supported = h_p <= own_offsets + rtol * max(1.0, abs(own))
+        grow = (offsets[rows] < best_upper) & ~supported
         new = j[grow][~chosen[j[grow]]]
         met = lower > 0 and best_upper - lower <= rtol * max(1.0, own) * scale[near]
-        outside = lower <= 0 and bool((supported & (f.offsets <= 0)).any())
+        outside = lower <= 0 and bool((supported & (own_offsets <= 0)).any())
         if (met or outside or new.size == 0) and f.joggle > 0:
             # a joggled hull's planes are within its joggle only: the answer comes from
             # the exact planes of its nearest facets, or from the checked path
