@@ -583,6 +583,23 @@ def linf_support(W: np.ndarray, counts: list[int], U: np.ndarray) -> tuple[np.nd
     return points, values
 
 
+def unique_rows(X: np.ndarray) -> np.ndarray:
+    """The distinct rows of X (n, D), sorted lexicographically: ``np.unique(X, axis=0)``
+    for the few rows of a round, without its structured-array sort (a tenth of an
+    L-infinity loop's time).
+
+    >>> unique_rows(np.array([[1.0, 2.0], [0.0, 5.0], [1.0, 2.0]])).tolist()
+    [[0.0, 5.0], [1.0, 2.0]]
+    """
+    if len(X) < 2:
+        return X.copy()
+    X = X[np.lexsort(X.T[::-1])]
+    keep = np.empty(len(X), bool)
+    keep[0] = True
+    keep[1:] = (X[1:] != X[:-1]).any(axis=1)
+    return X[keep]
+
+
 def epsilon_linf_single(W: np.ndarray, counts: list[int], backend: str = "qhull",
                         rtol: float = 1e-10, max_iter: int = 500, per_round: int = 4,
                         start: np.ndarray | None = None, frame: np.ndarray | None = None) -> float:
@@ -631,7 +648,7 @@ def epsilon_linf_single(W: np.ndarray, counts: list[int], backend: str = "qhull"
             checked = True  # a facet refined here is flipped: its support points may be in the hull already
             continue
         checked = hull is None
-        fresh = np.unique(new_points[h > facets.offsets[near] + rtol * max(1.0, own)], axis=0)
+        fresh = unique_rows(new_points[h > facets.offsets[near] + rtol * max(1.0, own)])
         if hull is not None:
             hull.add(fresh)
         points = np.vstack([points, fresh])
