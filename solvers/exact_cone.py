@@ -34,7 +34,7 @@ from .cones import contact_wrench_counts
 from .contacts import ContactModel, Grasp
 from .frames import conditioned
 from .grasp_map import force_layout, grasp_map
-from .hull import hull_facets
+from .hull import GrowingHull
 from .quality import _two_soft_fingers, epsilon_l1, facet_scale, framed_wrenches, nearest_facet, screened
 
 REFINE_ROUNDS = 40  # rounds of support points before the bracket is reported unconverged
@@ -150,23 +150,34 @@ def refine(points: np.ndarray, support: ExactSupport, frame: np.ndarray, rel_gap
            max_points: int, rtol: float = 1e-12) -> tuple[float, float, bool]:
     """(lower, upper, converged) for the exact GWS from a closed hull of exact-cone wrenches
     ``points`` (M, D), all written in the conditioned frame (``frame``: A, so that the
-    bounds are those of the grasp's own frame)."""
+    bounds are those of the grasp's own frame).
+
+    The rounds add their support points to one incremental 'Q0' run (:class:`hull.
+    GrowingHull`) and read it unchecked: any unit normal gives an upper bound. The lower
+    bound, the hull's own epsilon, is read only from facets that hold every point."""
     best_upper = np.inf
-    lower = 0.0
+    hull = GrowingHull(points)
     for _ in range(REFINE_ROUNDS):
-        f = hull_facets(points, premerge=False)
+        f = hull.facets(checked=False)
         scale = facet_scale(f, frame)
         offsets = f.offsets * scale
-        lower = max(lower, float(offsets.min()))  # every hull here is inside the exact GWS
-        h, w = support(f.normals)
-        best_upper = min(best_upper, float((h * scale).min()))
+        lower = float(offsets.min())
+        # h* along a facet's normal is at least its offset (the hull lies in P*): only the
+        # facets nearer than the best upper bound can lower it or be refined
+        rows = (slice(None) if best_upper == np.inf else
+                np.flatnonzero(offsets <= max(best_upper + 1e-9 * max(1.0, abs(best_upper)), lower)))
+        h, w = support(f.normals[rows])
+        best_upper = min(best_upper, float((h * scale[rows]).min()))
         if best_upper - lower <= rel_gap * best_upper + 1e-15:
-            return lower, best_upper, True
-        grow = np.flatnonzero((offsets < best_upper) & (h > f.offsets + rtol * max(1.0, abs(f.offsets.min()))))
-        if not grow.size or len(points) >= max_points:
             break
-        grow = grow[np.argsort(offsets[grow])][:min(REFINE_PER_ROUND, max_points - len(points))]
-        points = np.vstack([points, w[grow]])
+        grow = np.flatnonzero((offsets[rows] < best_upper)
+                              & (h > f.offsets[rows] + rtol * max(1.0, abs(f.offsets.min()))))
+        if not grow.size or len(hull.points) >= max_points:
+            break
+        grow = grow[np.argsort(offsets[rows][grow])][:min(REFINE_PER_ROUND, max_points - len(hull.points))]
+        hull.add(w[grow])
+    checked = hull.facets(checked=True)  # the lower bound from facets that hold every point
+    lower = float((checked.offsets * facet_scale(checked, frame)).min())
     return lower, best_upper, best_upper - lower <= rel_gap * best_upper + 1e-15
 
 
