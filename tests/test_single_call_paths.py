@@ -390,3 +390,43 @@ def test_incremental_rounds_answer_as_new_hulls(every_round, monkeypatch):
         assert e == pytest.approx(_plain_epsilon(W), rel=1e-9)
         np.testing.assert_allclose(n, n_ref, atol=1e-9)
     assert (len(added) >= 10) == every_round  # rounds did add to the last one's hull (none when it fails)
+
+
+@given(hnp.arrays(np.float64, st.tuples(st.integers(0, 8), st.integers(1, 6)),
+                  elements=st.sampled_from([-1.5, -0.0, 0.0, 0.25, 2.0])))
+def test_unique_rows_is_numpys_unique_rows(X):
+    """The L-infinity loop's dedupe of a round's support points gives np.unique's rows, in
+    its order (signed zeros equal, as there)."""
+    from graspq.solvers.quality import unique_rows
+
+    got = unique_rows(X)
+    want = np.unique(X, axis=0) if len(X) else X
+    assert got.shape == want.shape
+    np.testing.assert_array_equal(got, want)
+
+
+def test_exact_cone_lower_bound_comes_from_checked_facets(monkeypatch):
+    """The exact-cone refinement reads its incremental hull unchecked; its lower bound must
+    still be that hull's own epsilon. With every unchecked read made 5 % too far from the
+    origin (a wrong hull), the brackets stay below the circumscribed 64-pyramid's epsilon
+    (an upper bound of the exact cones'), and equal the honest run's lower bounds or
+    report themselves unconverged."""
+    from graspq.solvers import hull as H
+    from graspq.solvers.hull import Facets
+
+    rng = np.random.default_rng(29)
+    grasps = [g for g, _ in _closed_wrench_sets(rng, 8, (3, 4, 5), 2)]
+    honest = [solvers.exact_cone_epsilon(g) for g in grasps]
+    facets = H.GrowingHull.facets
+
+    def inflated(self, checked=True):
+        f = facets(self, checked)
+        return f if checked else Facets(f.normals, f.offsets * 1.05, f.volume, f.full)
+
+    monkeypatch.setattr(H.GrowingHull, "facets", inflated)
+    for g, ok in zip(grasps, honest):
+        b = solvers.exact_cone_epsilon(g)
+        ceiling = solvers.epsilon_l1(g, 64, pyramid="circumscribed")
+        assert ok.converged and ok.lower <= ceiling + 1e-12
+        assert b.lower <= ceiling + 1e-12 and b.lower <= b.upper + 1e-12
+        assert b.lower <= ok.upper + 1e-12  # a true lower bound of the same exact epsilon
