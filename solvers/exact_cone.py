@@ -169,7 +169,11 @@ def refine(points: np.ndarray, support: ExactSupport, frame: np.ndarray, rel_gap
         h, w = support(f.normals[rows])
         best_upper = min(best_upper, float((h * scale[rows]).min()))
         if best_upper - lower <= rel_gap * best_upper + 1e-15:
-            break
+            checked = hull.facets(checked=True)  # a flipped facet: the rounds go on from a good hull
+            lower = float((checked.offsets * facet_scale(checked, frame)).min())
+            if best_upper - lower <= rel_gap * best_upper + 1e-15:
+                return lower, best_upper, True
+            continue
         grow = np.flatnonzero((offsets[rows] < best_upper)
                               & (h > f.offsets[rows] + rtol * max(1.0, abs(f.offsets.min()))))
         if not grow.size or len(hull.points) >= max_points:

@@ -408,15 +408,17 @@ def test_unique_rows_is_numpys_unique_rows(X):
 def test_exact_cone_lower_bound_comes_from_checked_facets(monkeypatch):
     """The exact-cone refinement reads its incremental hull unchecked; its lower bound must
     still be that hull's own epsilon. With every unchecked read made 5 % too far from the
-    origin (a wrong hull), the brackets stay below the circumscribed 64-pyramid's epsilon
-    (an upper bound of the exact cones'), and equal the honest run's lower bounds or
-    report themselves unconverged."""
+    origin (a wrong hull), the lower bounds stay below the circumscribed 64-pyramid's
+    epsilon (an upper bound of the exact cones', computed before the patch) and the
+    honest run's upper bounds, and equal the honest run's lower bounds or report
+    themselves unconverged."""
     from graspq.solvers import hull as H
     from graspq.solvers.hull import Facets
 
     rng = np.random.default_rng(29)
     grasps = [g for g, _ in _closed_wrench_sets(rng, 8, (3, 4, 5), 2)]
     honest = [solvers.exact_cone_epsilon(g) for g in grasps]
+    ceilings = [solvers.epsilon_l1(g, 64, pyramid="circumscribed") for g in grasps]  # before the patch
     facets = H.GrowingHull.facets
 
     def inflated(self, checked=True):
@@ -424,9 +426,9 @@ def test_exact_cone_lower_bound_comes_from_checked_facets(monkeypatch):
         return f if checked else Facets(f.normals, f.offsets * 1.05, f.volume, f.full)
 
     monkeypatch.setattr(H.GrowingHull, "facets", inflated)
-    for g, ok in zip(grasps, honest):
+    for g, ok, ceiling in zip(grasps, honest, ceilings):
         b = solvers.exact_cone_epsilon(g)
-        ceiling = solvers.epsilon_l1(g, 64, pyramid="circumscribed")
         assert ok.converged and ok.lower <= ceiling + 1e-12
         assert b.lower <= ceiling + 1e-12 and b.lower <= b.upper + 1e-12
         assert b.lower <= ok.upper + 1e-12  # a true lower bound of the same exact epsilon
+        assert b.lower == pytest.approx(ok.lower, rel=1e-9) or not b.converged
