@@ -35,7 +35,7 @@ from .contacts import ContactModel, Grasp
 from .frames import conditioned
 from .grasp_map import force_layout, grasp_map
 from .hull import GrowingHull
-from .quality import _two_soft_fingers, epsilon_l1, facet_scale, framed_wrenches, nearest_facet, screened
+from .quality import _two_soft_fingers, epsilon_l1, facet_scale, framed_wrenches, near_rows, nearest_facet, screened
 
 REFINE_ROUNDS = 40  # rounds of support points before the bracket is reported unconverged
 REFINE_PER_ROUND = 4  # support points per round at most, the nearest facets' (2-6 measured alike, 12 1.5x and 24 2x slower)
@@ -157,20 +157,21 @@ def refine(points: np.ndarray, support: ExactSupport, frame: np.ndarray, rel_gap
     bound, the hull's own epsilon, is read only from facets that hold every point."""
     best_upper = np.inf
     hull = GrowingHull(points)
+
+    def checked_epsilon() -> float:  # the lower bound, from facets that hold every point
+        f = hull.facets(checked=True)
+        return float((f.offsets * facet_scale(f, frame)).min())
+
     for _ in range(REFINE_ROUNDS):
         f = hull.facets(checked=False)
         scale = facet_scale(f, frame)
         offsets = f.offsets * scale
         lower = float(offsets.min())
-        # h* along a facet's normal is at least its offset (the hull lies in P*): only the
-        # facets nearer than the best upper bound can lower it or be refined
-        rows = (slice(None) if best_upper == np.inf else
-                np.flatnonzero(offsets <= max(best_upper + 1e-9 * max(1.0, abs(best_upper)), lower)))
+        rows = near_rows(offsets, best_upper, lower)  # (the hull lies in P*)
         h, w = support(f.normals[rows])
         best_upper = min(best_upper, float((h * scale[rows]).min()))
         if best_upper - lower <= rel_gap * best_upper + 1e-15:
-            checked = hull.facets(checked=True)  # a flipped facet: the rounds go on from a good hull
-            lower = float((checked.offsets * facet_scale(checked, frame)).min())
+            lower = checked_epsilon()  # a flipped facet: the rounds go on from a good hull
             if best_upper - lower <= rel_gap * best_upper + 1e-15:
                 return lower, best_upper, True
             continue
@@ -180,8 +181,7 @@ def refine(points: np.ndarray, support: ExactSupport, frame: np.ndarray, rel_gap
             break
         grow = grow[np.argsort(offsets[rows][grow])][:min(REFINE_PER_ROUND, max_points - len(hull.points))]
         hull.add(w[grow])
-    checked = hull.facets(checked=True)  # the lower bound from facets that hold every point
-    lower = float((checked.offsets * facet_scale(checked, frame)).min())
+    lower = checked_epsilon()
     return lower, best_upper, best_upper - lower <= rel_gap * best_upper + 1e-15
 
 

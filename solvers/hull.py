@@ -214,10 +214,16 @@ def holds(equations: np.ndarray, points: np.ndarray, rtol: float = HOLDS_RTOL) -
     ``u . x + b <= 0``, within rounding. Without premerging ('Q0') qhull does not settle
     every precision problem, and a run, above all an incremental one, can end with a
     flipped facet and no error; its facets are then not taken."""
+    return _inside(equations[:, :-1], -equations[:, -1], points, rtol)
+
+
+def _inside(normals: np.ndarray, offsets: np.ndarray, points: np.ndarray, rtol: float) -> bool:
+    """Every point (M, D) within rtol x their scale of the inner side of every plane
+    ``u . x <= h`` (F of them)."""
     scale = max(float(np.abs(points).max()), 1e-300)
     # facets as rows (F, M): several times faster than (M, F) on a large hull's thousands of facets
-    d = equations[:, :-1] @ points.T
-    d += equations[:, -1:]
+    d = normals @ points.T
+    d -= offsets[:, None]
     return float(d.max()) <= rtol * scale
 
 
@@ -227,10 +233,7 @@ def facets_hold(f: Facets, points: np.ndarray, rows=None) -> bool:
     normals, offsets = (f.normals, f.offsets) if rows is None else (f.normals[rows], f.offsets[rows])
     if offsets.size == 0:
         return True
-    scale = max(float(np.abs(points).max()), 1e-300)  # as holds(), without stacking the planes
-    d = normals @ points.T
-    d -= offsets[:, None]
-    return float(d.max()) <= HOLDS_RTOL * scale
+    return _inside(normals, offsets, points, HOLDS_RTOL)
 
 
 def facets_enumerate(points: np.ndarray, tol: float = 1e-10) -> Facets:

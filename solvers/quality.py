@@ -75,6 +75,17 @@ def framed_wrenches(grasp: Grasp, m: int = DEFAULTS.cone_edges, pyramid: str = "
     return _batch(primitive_wrenches(framed, m, pyramid)), A
 
 
+def near_rows(offsets: np.ndarray, best_upper: float, lower: float):
+    """The facets (indices, or all) whose supports a refinement round needs: those nearer
+    than the best upper bound (ties kept, and the nearest always). The support of a set
+    along a facet's normal is at least the facet's offset when the hull lies in the set,
+    so the others can neither lower the bound nor be refined; on a large hull they are
+    most of its facets."""
+    if best_upper == np.inf:
+        return slice(None)
+    return np.flatnonzero(offsets <= max(best_upper + 1e-9 * max(1.0, abs(best_upper)), lower))
+
+
 def facet_scale(f: Facets, frame: np.ndarray | None) -> np.ndarray:
     """Per facet of a hull of wrenches w' = A w: ``1 / |A^T u'|``, the factor that turns its
     offset, and any support value along its normal, into the original frame's."""
@@ -233,11 +244,7 @@ def expanding_subset(Wg: np.ndarray, backend: str = "qhull", rtol: float = 1e-12
             margin, _, status = positive_span_lp(Wg)
             if status == "optimal" and margin <= CLOSURE_TOL * 1e-3:
                 return 0.0, None, chosen
-        # P's support along a facet's normal is at least the facet's offset, so only the
-        # facets nearer than the best upper bound (ties kept) can lower it or grow the
-        # set: the supports of the others, most of a large hull's, are not needed
-        rows = (slice(None) if best_upper == np.inf else
-                np.flatnonzero(offsets <= max(best_upper + 1e-9 * max(1.0, abs(best_upper)), lower)))
+        rows = near_rows(offsets, best_upper, lower)
         h = f.normals[rows] @ Wg
         j = np.argmax(h, axis=1)
         h_p = h[np.arange(len(h)), j]
