@@ -139,10 +139,17 @@ def test_first_decomposition_past_the_time_limit(tmp_path):
     """A 1 s time limit, and the mustard bottle's CoACD takes several seconds: the first
     request is a 503 time-limit, a request meanwhile a 503 computation-pending (no thread
     waits), the decomposition completes in the background, and the retry is answered
-    from the cache."""
+    from the cache. The mesh is uploaded first under the default limit (its parse alone can
+    pass 1 s on a loaded 2-core machine), and the server restarted on the same store."""
+    s = Server(tmp_path / "data")
+    try:
+        r = upload(s.client, "ycb_mustard_bottle.obj")
+        assert r.status_code == 201, r.text
+        mesh_id = r.json()["mesh_id"]
+    finally:
+        s.stop()
     s = Server(tmp_path / "data", {"GRASPQ_TIME_LIMIT_S": "1"})
     try:
-        mesh_id = upload(s.client, "ycb_mustard_bottle.obj").json()["mesh_id"]
         req = {"mesh_id": mesh_id, "mass": MASS["mustard_bottle"], "grasps": [{**POSE, "position": [0.5, 0, 0]}],
                "protocol": SHORT}
         first = s.client.post("/v1/grasps/simulate", json=req)
