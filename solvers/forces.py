@@ -33,7 +33,7 @@ from .constraints import allowed_motions, constraint_jacobian, split_wrench
 from .contacts import ContactModel, Grasp
 from .frames import conditioned, covector_back
 from .force_programs import CONES, OBJECTIVES, ForceProblem, structure_program
-from .grasp_map import force_layout, grasp_map, null_space_basis, svd_rank
+from .grasp_map import canonical_basis, force_layout, grasp_map, null_space_basis, svd_rank
 from .program import Solution
 from .screws import torque_scaling
 
@@ -219,10 +219,10 @@ def environment_contacts(environment, dim: int):
 
 
 def _pinv_and_null_space(G: np.ndarray, rtol: float = 1e-9):
-    """G^+ and an orthonormal basis of null(G) from one SVD."""
+    """G^+ and the canonical orthonormal basis of null(G) from one SVD."""
     U, s, Vt, r = svd_rank(G, rtol)
     pinv = (Vt[:r].T / s[:r]) @ U[:, :r].T
-    return pinv, Vt[r:].T.copy()
+    return pinv, canonical_basis(Vt[r:].T)
 
 
 def _finish(grasp, g, G, pinv, N, layout, ws, scale, sol: Solution, backend, f_max, cone, m,

@@ -190,12 +190,54 @@ def svd_rank(G: np.ndarray, rtol: float = 1e-9):
 
 
 def null_space_basis(G: np.ndarray, rtol: float = 1e-9) -> np.ndarray:
-    """Orthonormal basis N of the null space of one G: the internal forces ``G N = 0``.
+    """Orthonormal basis N of the null space of one G: the internal forces ``G N = 0``,
+    the :func:`canonical_basis` of that space (the same N on every machine).
 
     Shapes: ``(D, n_f) -> (n_f, n_f - rank G)``.
+
+    >>> G = np.array([[1.0, 1.0, 0.0]])
+    >>> N = null_space_basis(G)
+    >>> N.shape, bool(np.allclose(G @ N, 0)), bool(np.allclose(N.T @ N, np.eye(2)))
+    ((3, 2), True, True)
     """
     _, _, Vt, rank = svd_rank(G, rtol)
-    return Vt[rank:].T.copy()
+    return canonical_basis(Vt[rank:].T)
+
+
+@lru_cache(maxsize=64)
+def _probe(n: int, r: int) -> np.ndarray:
+    """A fixed generic (n, r) matrix (no structure a grasp's null space could be orthogonal
+    to): entries cos(1 + sqrt(2) (i + 1) + sqrt(3) (i + 1)(j + 1)), read-only."""
+    i, j = np.arange(1, n + 1)[:, None], np.arange(1, r + 1)[None, :]
+    out = np.cos(1.0 + np.sqrt(2.0) * i + np.sqrt(3.0) * i * j)
+    out.flags.writeable = False
+    return out
+
+
+def canonical_basis(N: np.ndarray) -> np.ndarray:
+    """The orthonormal basis of span(N) that depends on the subspace only, not on which
+    orthonormal N (n, r) a LAPACK build returned: an r-dimensional null space (r >= 2)
+    has a rotation's worth of them, and another BLAS gave another one, hence other
+    internal-force coordinates for the same forces.
+
+    It is N Q_c for the QR factorisation C = Q_c R_c, R_c's diagonal positive, of the
+    r x r matrix C = N^T X with a fixed generic X (:func:`_probe`): then N C = P X with
+    P = N N^T the unique projector onto the subspace, so N Q_c = P X R_c^-1 is the same
+    for every orthonormal N of it; and as a product of orthonormal N and orthogonal
+    Q_c it is orthonormal and in span(N) exactly, however C is conditioned.
+
+    Shapes: ``(n, r) -> (n, r)``.
+
+    >>> N = np.linalg.qr(np.random.default_rng(0).normal(size=(5, 2)))[0]
+    >>> turned = N @ np.array([[0.6, 0.8], [0.8, -0.6]])  # another orthonormal basis of the plane
+    >>> bool(np.allclose(canonical_basis(N), canonical_basis(turned)))
+    True
+    """
+    n, r = N.shape
+    if r == 0:
+        return np.zeros((n, 0))
+    Q, R = np.linalg.qr(N.T @ _probe(n, r))
+    return N @ (Q * np.where(np.diag(R) < 0, -1.0, 1.0))
 
 
 def left_null_vector(G: np.ndarray, rtol: float = 1e-9) -> np.ndarray | None:
