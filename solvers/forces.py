@@ -160,11 +160,10 @@ def optimal_forces(grasp: Grasp, wrenches, objective: str = "min_normal_sum",
 
     # the programs are solved about the well-conditioned frame (w' = A w; the same forces
     # balance the same load in every frame), the answers are reported about c over rho
-    framed, A_all = conditioned(grasp)
+    _, A_all = conditioned(grasp)
     G_all = grasp_map(grasp)  # about c over rho: the residual and the hand wrench are checked there
     G_all = G_all[None] if G_all.ndim == 2 else G_all
-    Gc_all = grasp_map(framed)
-    Gc_all = Gc_all[None] if Gc_all.ndim == 2 else Gc_all
+    Gc_all = A_all @ G_all  # G about the conditioned frame: its columns are wrenches, mapped by A
     layout = force_layout(grasp.models, grasp.dim)
     key = ("forces", grasp.models, grasp.dim, objective, max_normal_force is not None, cone, m, n_env)
     structure = lambda: structure_program(layout, D, objective, max_normal_force is not None, cone, m,  # noqa: E731

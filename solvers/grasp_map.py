@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from functools import cached_property, lru_cache
 
 import numpy as np
+from scipy.linalg.lapack import dgeqrf, dorgqr
 
 from .contacts import ContactModel, Grasp, normal_index, wrench_basis
 from .frames import conditioned
@@ -236,8 +237,10 @@ def canonical_basis(N: np.ndarray) -> np.ndarray:
     n, r = N.shape
     if r == 0:
         return np.zeros((n, 0))
-    Q, R = np.linalg.qr(N.T @ _probe(n, r))
-    return N @ (Q * np.where(np.diag(R) < 0, -1.0, 1.0))
+    # LAPACK's QR directly (what np.linalg.qr calls, at less than half its overhead per call)
+    qr, tau, _, _ = dgeqrf(N.T @ _probe(n, r))
+    Q, _, _ = dorgqr(qr, tau)
+    return N @ (Q * np.where(np.diagonal(qr) < 0, -1.0, 1.0))
 
 
 def left_null_vector(G: np.ndarray, rtol: float = 1e-9) -> np.ndarray | None:

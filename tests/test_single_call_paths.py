@@ -129,9 +129,7 @@ def test_program_rows_are_shared_read_only_and_follow_the_friction():
 def test_ruiz_scaling_is_the_identity_on_balanced_programs_only():
     group, starts = np.arange(3), np.arange(3)
     balanced = np.array([[1.0, -0.5, 0.0], [0.2, 0.0, 3.0], [0.0, 0.0, 0.0]])  # an empty row stays unscaled
-    e, d = CB.ruiz_scaling(balanced, None, group, starts)
-    np.testing.assert_array_equal(e, 1.0)
-    np.testing.assert_array_equal(d, 1.0)
+    assert CB.ruiz_scaling(balanced, None, group, starts) is None  # no scaling
     for big in (11.0, 0.05):  # one entry beyond RUIZ_BALANCED or one row below its inverse
         A = balanced.copy()
         A[1] = [0.0, 0.0, big] if big > 1 else [big, 0.0, 0.0]

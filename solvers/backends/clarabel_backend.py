@@ -63,7 +63,8 @@ def _settings(time_limit: float) -> clarabel.DefaultSettings:
 def ruiz_scaling(A: np.ndarray, p: np.ndarray | None, group: np.ndarray, starts: np.ndarray,
                  iters: int = RUIZ_ITERATIONS, bounds: tuple[float, float] = (1e-4, 1e4)):
     """Row scales e (m,) and column scales d (n,) that bring the rows and columns of
-    E A D (and D P D, P = diag(p)) near unit max-norm: Ruiz's iteration. Rows of one
+    E A D (and D P D, P = diag(p)) near unit max-norm: Ruiz's iteration; None (no scaling)
+    when the program is balanced already (:func:`_balanced`). Rows of one
     group (``group`` (m,) the group of each row, ``starts`` the first row of each group;
     a second-order cone is one group) share their scale, which keeps every cone a cone.
 
@@ -77,7 +78,7 @@ def ruiz_scaling(A: np.ndarray, p: np.ndarray | None, group: np.ndarray, starts:
     absA = np.abs(A)
     absp = None if p is None else np.abs(p)
     if not m or _balanced(absA, absp):
-        return np.ones(m), np.ones(n)
+        return None
     v = np.ones(m + n)  # [e; d] in one array: one ufunc call updates both
     e, d = v[:m], v[m:]
     lo, hi = bounds
@@ -104,13 +105,14 @@ def _balanced(absA: np.ndarray, absp: np.ndarray | None) -> bool:
     1 / RUIZ_BALANCED (a cone's rows then share a norm in that range too)."""
     if absA.max() > RUIZ_BALANCED:
         return False
-    rows, cols = absA.max(axis=1), absA.max(axis=0)
+    cols = absA.max(axis=0)
     if absp is not None:
         if absp.max() > RUIZ_BALANCED:
             return False
         cols = np.maximum(cols, absp)
-    small = 1.0 / RUIZ_BALANCED
-    return bool(((rows >= small) | (rows == 0)).all() and ((cols >= small) | (cols == 0)).all())
+    norms = np.concatenate((absA.max(axis=1), cols))
+    nonzero = norms[norms > 0]
+    return not nonzero.size or bool(nonzero.min() >= 1.0 / RUIZ_BALANCED)
 
 
 class _Scaled:
@@ -119,10 +121,12 @@ class _Scaled:
     the data update, the solve). Clarabel's ``solve_time`` is not that time for an updated
     solver: it adds the set-up timed when the solver was made to every later solve."""
 
-    def __init__(self, sol, e: np.ndarray, d: np.ndarray, inside: float):
+    def __init__(self, sol, scales: tuple[np.ndarray, np.ndarray] | None, inside: float):
         self.status, self.obj_val, self.inside = sol.status, sol.obj_val, inside
-        self.x = d * np.asarray(sol.x)
-        self.z = e * np.asarray(sol.z)
+        self.x, self.z = np.asarray(sol.x), np.asarray(sol.z)
+        if scales is not None:  # (e, d): row and column scales
+            self.z = scales[0] * self.z
+            self.x = scales[1] * self.x
 
 
 class _Persistent:
@@ -169,11 +173,13 @@ class _Persistent:
         values = A[self.rows, self.cols]
         if np.count_nonzero(values) != np.count_nonzero(A):
             raise ValueError("program has a nonzero outside the cached sparsity pattern")
-        p = program.p
-        e, d = ruiz_scaling(A, p, self.group, self.starts)
-        values = values * e[self.rows] * d[self.cols]
-        q, b = program.q * d, b * e
-        p = None if p is None else p * d * d
+        p, q = program.p, program.q
+        scales = ruiz_scaling(A, p, self.group, self.starts)
+        if scales is not None:
+            e, d = scales
+            values = values * e[self.rows] * d[self.cols]
+            q, b = q * d, b * e
+            p = None if p is None else p * d * d
         t0 = time.perf_counter()
         if self.solver is None:
             self._setup(values, p, q, b)
@@ -182,7 +188,7 @@ class _Persistent:
         else:
             self.solver.update(P=p, A=values, q=q, b=b)
         sol = self.solver.solve()
-        return _Scaled(sol, e, d, time.perf_counter() - t0)
+        return _Scaled(sol, scales, time.perf_counter() - t0)
 
 
 def solve_clarabel(program: ConvexProgram, key=None, structure: Callable[[], ConvexProgram] | None = None,
