@@ -94,7 +94,8 @@ def main() -> dict:
             "finger_forces_contact_frame": [rnd(x, 3) for x in r.per_contact],
             "manipulating_part": rnd(r.particular, 3), "internal_part": rnd(r.internal, 3),
             "internal_coordinates_f_cl": rnd(r.internal_coordinates, 3), "internal_dim": int(S.shape[1]),
-            "slip_margins_N": rnd(r.friction_margins, 3), # |G f + w| is rounding noise that differs machine to machine: its bound is shown
+            "slip_margins_N": rnd(r.friction_margins, 3),
+            # |G f + w| is rounding noise that differs machine to machine: its bound is shown
             "residual_below_1e-9": bool(r.residual < 1e-9),
             "holding_still_sum_normal_N": round(float(still.objective_value), 3)},
         "max_sideways_acceleration_at_70N_per_finger": {

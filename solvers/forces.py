@@ -160,10 +160,13 @@ def optimal_forces(grasp: Grasp, wrenches, objective: str = "min_normal_sum",
 
     # the programs are solved about the well-conditioned frame (w' = A w; the same forces
     # balance the same load in every frame), the answers are reported about c over rho
-    _, A_all = conditioned(grasp)
+    framed, A_all = conditioned(grasp)
     G_all = grasp_map(grasp)  # about c over rho: the residual and the hand wrench are checked there
     G_all = G_all[None] if G_all.ndim == 2 else G_all
-    Gc_all = A_all @ G_all  # G about the conditioned frame: its columns are wrenches, mapped by A
+    # G about the conditioned frame taken anew, not as A G: with c far from the contacts A G's
+    # torque rows are differences of terms |c - c'| / rho' large, and its rank test fails
+    Gc_all = grasp_map(framed)
+    Gc_all = Gc_all[None] if Gc_all.ndim == 2 else Gc_all
     layout = force_layout(grasp.models, grasp.dim)
     key = ("forces", grasp.models, grasp.dim, objective, max_normal_force is not None, cone, m, n_env)
     structure = lambda: structure_program(layout, D, objective, max_normal_force is not None, cone, m,  # noqa: E731
@@ -320,14 +323,16 @@ def _pyramid_certificate(grasp, g, ws, cone, m, J_f=None, frame=None):
 
 
 def internal_force_basis(grasp: Grasp) -> np.ndarray:
-    """Orthonormal bases N of null(G): the internal forces of each grasp.
+    """Orthonormal bases N of null(G): the internal forces of each grasp, the canonical
+    ones (:func:`grasp_map.canonical_basis`), in which ``optimal_forces`` gives their
+    coordinates: the same on every machine.
 
     Shapes: ``(n_f, n_f - rank G)``, or a list of them for a batch (ranks differ).
     """
     G = grasp_map(conditioned(grasp)[0])  # null(A G) = null(G): computed where G is well scaled
     if G.ndim == 2:
-        return null_space_basis(G)
-    return [null_space_basis(Gi) for Gi in G]
+        return canonical_basis(null_space_basis(G))
+    return [canonical_basis(null_space_basis(Gi)) for Gi in G]
 
 
 # ------------------------------------------------------------------ joint torque limits

@@ -191,8 +191,9 @@ def svd_rank(G: np.ndarray, rtol: float = 1e-9):
 
 
 def null_space_basis(G: np.ndarray, rtol: float = 1e-9) -> np.ndarray:
-    """Orthonormal basis N of the null space of one G: the internal forces ``G N = 0``,
-    the :func:`canonical_basis` of that space (the same N on every machine).
+    """Orthonormal basis N of the null space of one G: ``G N = 0``, as the SVD gives it (a
+    null space of dimension 2 or more has a rotation's worth of such bases and LAPACK
+    builds differ in theirs: :func:`canonical_basis` gives one that does not depend on it).
 
     Shapes: ``(D, n_f) -> (n_f, n_f - rank G)``.
 
@@ -202,7 +203,7 @@ def null_space_basis(G: np.ndarray, rtol: float = 1e-9) -> np.ndarray:
     ((3, 2), True, True)
     """
     _, _, Vt, rank = svd_rank(G, rtol)
-    return canonical_basis(Vt[rank:].T)
+    return Vt[rank:].T.copy()
 
 
 @lru_cache(maxsize=64)
@@ -225,7 +226,8 @@ def canonical_basis(N: np.ndarray) -> np.ndarray:
     r x r matrix C = N^T X with a fixed generic X (:func:`_probe`): then N C = P X with
     P = N N^T the unique projector onto the subspace, so N Q_c = P X R_c^-1 is the same
     for every orthonormal N of it; and as a product of orthonormal N and orthogonal
-    Q_c it is orthonormal and in span(N) exactly, however C is conditioned.
+    Q_c it is orthonormal and in span(N) to rounding, however C is conditioned (only its
+    canonicity needs C well conditioned, as it is for a generic X).
 
     Shapes: ``(n, r) -> (n, r)``.
 

@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 
 from graspq import solvers
 from graspq.solvers import forces
+from graspq.solvers.frames import conditioned
 from graspq.solvers.grasp_map import canonical_basis, null_space_basis
 
 # the module (graspq.solvers.grasp_map the name is the function grasp_map)
@@ -69,15 +70,41 @@ def test_two_finger_internal_coordinates_do_not_depend_on_the_lapack_basis(monke
 
 @settings(max_examples=25, deadline=None)
 @given(seed=st.integers(0, 2**31 - 1), k=st.integers(3, 5))
-def test_null_space_basis_of_random_grasps_is_canonical(seed, k):
+def test_internal_force_basis_of_random_grasps_is_canonical(seed, k):
     rng = np.random.default_rng(seed)
     n = rng.normal(size=(k, 3))
     n /= np.linalg.norm(n, axis=1, keepdims=True)
     g = solvers.make_grasp(-0.05 * n, n, friction=0.5, model="hard", torque_scale=0.05)
-    G = solvers.grasp_map(g)
-    N = null_space_basis(G)
+    G = solvers.grasp_map(conditioned(g)[0])  # where the basis is computed
+    N = solvers.internal_force_basis(g)
     _, _, Vt, rank = grasp_map_module.svd_rank(G)
     assert N.shape == (3 * k, 3 * k - rank)
     np.testing.assert_allclose(G @ N, 0.0, atol=1e-9)
     turned = Vt[rank:].T @ _orthogonal(rng, N.shape[1])
     np.testing.assert_allclose(canonical_basis(turned), N, atol=1e-9)
+    np.testing.assert_allclose(null_space_basis(G), Vt[rank:].T)  # the SVD's own, for other callers
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), log_distance=st.floats(0.0, 7.0))
+def test_two_fingers_with_the_centre_far_away_keep_their_internal_force(seed, log_distance):
+    """Two hard fingers (rank G = 5: no torque about the line through them, one internal
+    force, the squeeze) hold a load through their midpoint, with the torque reference c up
+    to 1e7 m off. The forces are computed about the contacts' own frame: the answer is
+    feasible, its internal coordinates match the internal-force basis, and it balances
+    the load. G taken as A G (c's frame mapped there) lost the rank test from c ~ 1e5 m."""
+    rng = np.random.default_rng(seed)
+    d = rng.normal(size=3)
+    d /= np.linalg.norm(d)
+    mid = rng.normal(size=3) * 0.02
+    c = rng.uniform(-1.0, 1.0, 3) * 10.0 ** log_distance
+    g = solvers.make_grasp([mid + 0.04 * d, mid - 0.04 * d], [-d, d], friction=0.5, model="hard",
+                           center=c, torque_scale=0.05)
+    F = rng.normal(size=3)
+    w = np.r_[F, np.cross(mid - c, F)]  # the load's force through the midpoint, torque about c
+    r = solvers.optimal_forces(g, w)
+    assert r.status == "optimal"
+    assert len(r.internal_coordinates) == solvers.internal_force_basis(g).shape[1] == 1
+    f = r.object_forces  # (2, 3), object frame
+    np.testing.assert_allclose(f.sum(axis=0), -F, atol=1e-7 * max(1.0, np.abs(F).max()))
+    np.testing.assert_allclose(np.cross(0.04 * d, f[0] - f[1]), 0.0, atol=1e-7)  # no torque about the midpoint

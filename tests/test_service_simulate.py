@@ -11,7 +11,7 @@ import time
 import numpy as np
 import pytest
 
-from _service_server import MESHES, Server, assert_problem, http, server, upload  # noqa: F401
+from _service_server import CUBE, MESHES, Server, assert_problem, http, server, upload  # noqa: F401
 from graspq.client import AsyncGraspQClient, GraspQClient
 from graspq.errors import Pending
 from graspq.meshes.loading import load_mesh
@@ -140,7 +140,8 @@ def test_first_decomposition_past_the_time_limit(tmp_path):
     request is a 503 time-limit, a request meanwhile a 503 computation-pending (no thread
     waits), the decomposition completes in the background, and the retry is answered
     from the cache. The mesh is uploaded first under the default limit (its parse alone can
-    pass 1 s on a loaded 2-core machine), and the server restarted on the same store."""
+    pass 1 s on a loaded 2-core machine), the server restarted on the same store, and the
+    mesh's parse there warmed by a cheap request."""
     s = Server(tmp_path / "data")
     try:
         r = upload(s.client, "ycb_mustard_bottle.obj")
@@ -150,6 +151,12 @@ def test_first_decomposition_past_the_time_limit(tmp_path):
         s.stop()
     s = Server(tmp_path / "data", {"GRASPQ_TIME_LIMIT_S": "1"})
     try:
+        # the restarted server parses the stored mesh on first use: a cheap request warms it
+        # (a parse past the 1 s limit finishes in its thread and is kept; the retry reads it)
+        deadline = time.monotonic() + 120
+        while s.client.post("/v1/grasp-map", json={"mesh_id": mesh_id, "contacts": CUBE}).status_code != 200:
+            assert time.monotonic() < deadline, "the stored mesh never loaded"
+            time.sleep(0.5)
         req = {"mesh_id": mesh_id, "mass": MASS["mustard_bottle"], "grasps": [{**POSE, "position": [0.5, 0, 0]}],
                "protocol": SHORT}
         first = s.client.post("/v1/grasps/simulate", json=req)
