@@ -14,6 +14,9 @@ from __future__ import annotations
 
 import asyncio
 import multiprocessing
+import os
+import select
+import threading
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from functools import partial
@@ -24,6 +27,37 @@ from .errors import ProblemError, field_error
 
 _CONTEXT = multiprocessing.get_context("forkserver")
 _CONTEXT.set_forkserver_preload(["graspq.meshes.loading"])
+
+
+def _exit_with(server_pid: int) -> None:
+    """A worker's initializer: the worker exits when the server process does. After a
+    SIGKILL of the server nothing tells its idle workers (they wait on their queue, whose
+    pipe they hold both ends of), and a worker alive keeps the forkserver alive too (it
+    holds the forkserver's liveness pipe): both stayed behind, about 115 MB each, after
+    every crash. A pidfd becomes readable when the process has exited (Linux 5.3 on;
+    elsewhere the worker lives as before)."""
+    try:
+        fd = os.pidfd_open(server_pid)
+    except (AttributeError, OSError):  # no pidfd here, or the server has gone already
+        if not _alive(server_pid):
+            os._exit(0)
+        return
+
+    def watch() -> None:
+        select.select([fd], [], [])
+        os._exit(0)
+
+    threading.Thread(target=watch, name="graspq-server-watch", daemon=True).start()
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # alive, someone else's (a reused pid): not ours to judge
+        pass
+    return True
 
 
 class MeshParser:
@@ -37,7 +71,8 @@ class MeshParser:
 
     def _executor(self) -> ProcessPoolExecutor:
         if self._pool is None:
-            self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=_CONTEXT)
+            self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=_CONTEXT,
+                                             initializer=_exit_with, initargs=(os.getpid(),))
         return self._pool
 
     async def load(self, key: str, data: bytes, time_limit: float | None = None, **options) -> LoadedMesh:
