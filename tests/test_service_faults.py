@@ -23,6 +23,7 @@ from pathlib import Path
 import httpx
 import pytest
 
+from _processes import alive, descendants
 from _service_server import CUBE, MESHES, Server, assert_problem
 from graspq.service.store import mesh_id_for
 
@@ -107,42 +108,18 @@ def test_sigkill_during_uploads_then_restart(tmp_path):
         server.stop()
 
 
-def _descendants(pid: int) -> list[int]:
-    """The live descendants of ``pid``, read from /proc (Linux)."""
-    parent = {}
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            fields = stat.read_text().rsplit(")", 1)[1].split()
-        except OSError:  # gone meanwhile
-            continue
-        if fields[0] != "Z":
-            parent[int(stat.parent.name)] = int(fields[1])
-    out, frontier = [], [pid]
-    while frontier:
-        frontier = [p for p, pp in parent.items() if pp in frontier]
-        out += frontier
-    return out
-
-
-def _running(pid: int) -> bool:
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
-    except OSError:
-        return False
-
-
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
 def test_sigkill_leaves_no_parser_process_behind(tmp_path):
     """The upload parsers (a forkserver and its worker) exit when the server is killed:
     an idle worker is not told, and it kept the forkserver alive too, after every crash."""
     server = Server(tmp_path / "data")
     assert upload_raw(server.client, "ycb_banana.obj").status_code == 201
-    parsers = _descendants(server.proc.pid)
+    parsers = descendants(server.proc.pid)
     assert parsers, "the upload was parsed in no child process"
     kill(server)
     deadline = time.monotonic() + 20
-    while alive := [p for p in parsers if _running(p)]:
-        assert time.monotonic() < deadline, f"parser processes outlived the killed server: {alive}"
+    while left := [p for p in parsers if alive(p)]:
+        assert time.monotonic() < deadline, f"parser processes outlived the killed server: {left}"
         time.sleep(0.2)
 
 
