@@ -38,9 +38,9 @@ def _exit_with(server_pid: int) -> None:
     elsewhere the worker lives as before)."""
     try:
         fd = os.pidfd_open(server_pid)
-    except (AttributeError, OSError):  # no pidfd here, or the server has gone already
-        if not _alive(server_pid):
-            os._exit(0)
+    except ProcessLookupError:  # the server has gone already
+        os._exit(0)
+    except (AttributeError, OSError):  # no pidfd here
         return
 
     def watch() -> None:
@@ -48,16 +48,6 @@ def _exit_with(server_pid: int) -> None:
         os._exit(0)
 
     threading.Thread(target=watch, name="graspq-server-watch", daemon=True).start()
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # alive, someone else's (a reused pid): not ours to judge
-        pass
-    return True
 
 
 class MeshParser:
