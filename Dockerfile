@@ -18,6 +18,10 @@ COPY service ./service
 COPY batch ./batch
 COPY client ./client
 RUN python -m venv /opt/graspq && /opt/graspq/bin/pip install .
+# compile the single-grasp force kernels (numba) into the installed package's __pycache__, so
+# a container does not compile them at start-up (on a CPU unlike the build's, numba compiles
+# again into the user's cache under /data)
+RUN /opt/graspq/bin/python -c "from graspq import solvers; solvers.warm_up()"
 
 FROM python:3.11-slim
 # libgomp: the OpenMP runtime some numeric wheels link against

@@ -5,12 +5,15 @@ from __future__ import annotations
 import json
 import logging
 import sys
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import asynccontextmanager
 from importlib.resources import files
 
 from fastapi import FastAPI
 from fastapi.staticfiles import StaticFiles
+
+from graspq.solvers import warm_up
 
 from .errors import document_problems, install_handlers
 from .middleware import AccessLogMiddleware, BodyLimitMiddleware, ContentEncodingMiddleware, LoadShedMiddleware
@@ -60,6 +63,13 @@ def _logging(level: str) -> logging.Logger:
     return log
 
 
+def _warm_up(log: logging.Logger) -> None:
+    try:
+        warm_up()
+    except Exception:  # a request then compiles them itself; the server keeps serving
+        log.warning("warm-up failed", exc_info=True)
+
+
 def create_app(settings: Settings | None = None) -> FastAPI:
     settings = settings or Settings()
     log = _logging(settings.log_level)
@@ -73,6 +83,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         pool = ThreadPoolExecutor(max_workers=settings.threads, thread_name_prefix="graspq")
         parser = MeshParser(settings.parse_workers)
         app.state.runtime = Runtime(settings, store, pool, metrics, parser)
+        # compiled kernels of the single-grasp force path: made (or loaded) off the request path
+        threading.Thread(target=_warm_up, args=(log,), name="graspq-warm-up", daemon=True).start()
         log.info("started", extra={"fields": {"data_dir": str(store.root), "threads": settings.threads,
                                               "removed_partial_files": store.removed_partial,
                                               "api_keys": bool(settings.api_keys), "cors": settings.cors_origins,

@@ -10,7 +10,7 @@ Conventions: docs/conventions.md. Nothing here imports web or mesh code.
 from .closure import ClosureResult, force_closure_exact, force_closure_linear, form_closure
 from .cones import friction_cone_edges, frictionless_wrenches, primitive_wrenches
 from .contacts import ContactModel, Grasp, contact_frames, make_grasp, wrench_basis
-from .forces import ForceResult, internal_force_basis, optimal_forces
+from .forces import ForceResult, internal_force_basis, optimal_forces, warm_up
 from .exact_cone import exact_cone_epsilon
 from .grasp_map import grasp_map, grasp_matrix_measures, grasp_rank, null_space_basis, numerical_rank
 from .quality import (
@@ -29,7 +29,7 @@ __all__ = [
     "delta_from_volume", "epsilon_l1", "epsilon_linf", "exact_cone_epsilon",
     "force_closure_exact", "force_closure_linear", "form_closure", "friction_cone_edges",
     "frictionless_wrenches", "grasp_map", "grasp_matrix_measures", "grasp_rank", "internal_force_basis",
-    "make_grasp", "null_space_basis", "numerical_rank", "optimal_forces", "primitive_wrenches",
+    "make_grasp", "null_space_basis", "numerical_rank", "optimal_forces", "primitive_wrenches", "warm_up",
     "signed_epsilon_l1", "skew", "wrench_basis", "wrench_space_quality", "wrench_transform",
 ]
 __all__ += ["grasp_stiffness", "rolling_contact_stiffness"]

@@ -29,7 +29,7 @@ graspq.errors.InvalidInput: backend: unknown backend 'gurobi'; expected 'highs' 
 
 from __future__ import annotations
 
-from functools import partial
+from functools import lru_cache, partial
 from typing import Callable
 
 import numpy as np
@@ -178,6 +178,13 @@ def choose(problem: str, backend: str, cones: bool = False, quadratic: bool = Fa
     """The backend that solves an instance of ``problem``: ``backend`` itself, checked
     against what the instance needs (second-order ``cones``, a ``quadratic`` objective),
     or for ``auto`` the first of ``AUTO[problem]`` that can."""
+    try:
+        return _choose_cached(problem, backend, cones, quadratic)
+    except TypeError:  # an unhashable argument: decided (and refused) without the cache
+        return _choose(problem, backend, cones, quadratic)
+
+
+def _choose(problem: str, backend: str, cones: bool, quadratic: bool) -> str:
     family = _family(problem, backend)
     if family == "auto":
         return next(b for b in AUTO[problem] if b in SOLVERS[problem]
@@ -190,6 +197,10 @@ def choose(problem: str, backend: str, cones: bool = False, quadratic: bool = Fa
                            f"backend {backend!r} solves linear objectives only; use qpsolvers for min_norm",
                            backend=backend)
     return backend
+
+
+# a pure function of its arguments, asked once per call (a few microseconds each time)
+_choose_cached = lru_cache(maxsize=256)(_choose)
 
 
 def solver(problem: str, backend: str, qp_solver: str = DEFAULT_QP_SOLVER) -> Callable:

@@ -19,6 +19,7 @@ manipulating part is ``G^+ F_os``.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,12 +28,13 @@ from graspq.errors import InvalidInput
 from graspq.limits import DEFAULTS
 
 from . import dispatch
+from .backends import clarabel_backend
 from .backends.highs_backend import INF, solve_lp
 from .cones import cone_support_min, primitive_wrenches
 from .constraints import allowed_motions, constraint_jacobian, split_wrench
-from .contacts import ContactModel, Grasp
+from .contacts import ContactModel, Grasp, make_grasp
 from .frames import conditioned, covector_back
-from .force_programs import CONES, OBJECTIVES, ForceProblem, structure_program
+from .force_programs import CONES, OBJECTIVES, ForceProblem, frozen, program_rows, structure_program
 from .grasp_map import canonical_basis, force_layout, grasp_map, null_space_basis, svd_rank
 from .program import Solution
 from .screws import torque_scaling
@@ -147,13 +149,19 @@ def optimal_forces(grasp: Grasp, wrenches, objective: str = "min_normal_sum",
         raise InvalidInput("m", "out_of_range", f"cone_edges must be an integer of at least 3, got {m!r}")
     W = np.asarray(wrenches, dtype=float)
     one_wrench = W.ndim == 1
-    W = np.atleast_2d(W)
+    if one_wrench:
+        W = W[None]
     D = grasp.wrench_dim
     if W.shape[-1] != D or W.ndim != 2:
         raise InvalidInput("wrenches", "shape", f"external wrenches must have {D} entries each, got shape {W.shape}")
-    if not np.isfinite(W).all():
+    if not np.isfinite(W.sum()) and not np.isfinite(W).all():  # a finite sum has finite terms
         raise InvalidInput("wrenches", "not_finite", "external wrenches must be finite")
     chosen = dispatch.choose("optimal_forces", backend, cones=cone == "exact", quadratic=objective == "min_norm")
+    if (chosen == "clarabel" and cone == "exact" and environment is None and hand_jacobian is None
+            and torque_limits is None and _lean_applies(grasp)):
+        out = _optimal_forces_lean(grasp, W, objective, max_normal_force, m, time_limit)
+        if out is not None:
+            return out[0] if one_wrench else out
     solve = dispatch.solver("optimal_forces", chosen, qp_solver)
     env_points, env_normals = environment_contacts(environment, grasp.dim)
     n_env = 0 if env_points is None else len(env_points)
@@ -190,7 +198,8 @@ def optimal_forces(grasp: Grasp, wrenches, objective: str = "min_normal_sum",
         per_grasp = []
         for w in W:
             ws = w * scale
-            problem = ForceProblem(grasp, g, Gc, layout, A @ ws, objective, max_normal_force, cone, m, env=env,
+            b_c = A @ ws if J_f is not None else conditioned_load(A, ws, Gc, pinv)
+            problem = ForceProblem(grasp, g, Gc, layout, b_c, objective, max_normal_force, cone, m, env=env,
                                    key=key, structure=structure, **torques)
             sol = solve(problem, time_limit)
             res = _finish(grasp, g, G, pinv, N, layout, ws, scale, sol, chosen,
@@ -203,6 +212,83 @@ def optimal_forces(grasp: Grasp, wrenches, objective: str = "min_normal_sum",
         out = out[0]
         return out[0] if one_wrench else out
     return [r[0] for r in out] if one_wrench else out
+
+
+def warm_up() -> None:
+    """Compile the single-grasp paths' kernels (:mod:`solvers.single_grasp`), or load them
+    from numba's cache, by running each once on a small grasp: a server calls it at start-up
+    so that its first single-grasp request does not pay the compile (about 7 s on a new
+    machine)."""
+    from .quality import epsilon_l1
+
+    g = make_grasp([[0.03, 0, 0], [-0.03, 0, 0], [0, 0.03, 0]], [[-1.0, 0, 0], [1.0, 0, 0], [0, -1.0, 0]],
+                   friction=0.5, model="hard")
+    optimal_forces(g, np.array([0.0, 0.0, -1.0, 0.0, 0.0, 0.0]))
+    epsilon_l1(g)
+
+
+def _lean_applies(grasp: Grasp) -> bool:
+    """One 3-D grasp of hard contacts: :mod:`solvers.single_grasp` computes its maps and results."""
+    return grasp.single and grasp.dim == 3 and all(model is ContactModel.HARD for model in grasp.models)
+
+
+def _optimal_forces_lean(grasp: Grasp, W: np.ndarray, objective: str, f_max, m: int, time_limit: float):
+    """:func:`optimal_forces` of one 3-D grasp of hard contacts, exact cones, Clarabel, no
+    environment or hand: the same program and formulas, the work around the solver in two
+    compiled calls (:mod:`solvers.single_grasp`). A list over the wrenches W (R, 6), or None
+    when the program needs equilibrating (the general path then scales it)."""
+    lean = _compiled()
+    k = grasp.num_contacts
+    nf = 3 * k
+    P, R, c, mu = grasp.positions[0], grasp.frames[0], grasp.center[0], grasp.friction[0]
+    rho = float(grasp.torque_scale[0])
+    G, Gc, A, pinv, N = lean.maps(P, R, c, rho, lean.probe_flat(nf, nf), nf)
+    layout = force_layout(grasp.models, 3)
+    key = ("forces", grasp.models, 3, objective, f_max is not None, "exact", m, 0)
+    structure = lambda: structure_program(layout, 6, objective, f_max is not None, "exact", m)  # noqa: E731
+    runner = clarabel_backend.persistent(key, structure, time_limit)
+    # hard contacts: neither rho nor the torsion coefficients enter the rows (one cache entry for all)
+    rows = program_rows(layout, objective, "exact", m, 0, frozen(mu), None, 1.0,
+                        None if f_max is None else frozen(np.broadcast_to(np.asarray(f_max, float), (k,))),
+                        None, None)
+    p = rows.p
+    values, balanced = lean.program_values(Gc, rows.below[0], runner.rows, runner.cols,
+                                      _NO_P if p is None else p, clarabel_backend.RUIZ_BALANCED)
+    if not balanced:
+        return None
+    out = []
+    for w in W:
+        ws, scale, b_c = lean.load(A, w, rho, Gc, pinv, _ROUNDING)
+        t0 = time.perf_counter()
+        sol = clarabel_backend.solution(runner.run(values, p, rows.q, np.concatenate((-b_c, rows.below[1]))), 6, t0)
+        if sol.status != "optimal" or sol.x is None:  # statuses and certificates as the general path gives them
+            problem = ForceProblem(grasp, 0, Gc, layout, b_c, objective, f_max, "exact", m, key=key, structure=structure)
+            out.append(_finish(grasp, 0, G, pinv, N, layout, ws, scale, sol, "clarabel", f_max, "exact", m,
+                               objective, problem=problem, frame=A))
+            continue
+        f, particular, internal, lam, obj, normals, margins, hand, residual = lean.finish(sol.x, G, pinv, N, b_c, ws,
+                                                                                    scale, R, mu)
+        value = -sol.objective if objective == "max_margin" else sol.objective
+        out.append(ForceResult("optimal", value, f, list(f.reshape(k, 3).copy()), obj, normals, particular,
+                               internal, lam, margins, np.full(k, np.nan), float(residual), sol.solve_ms, None,
+                               "clarabel", sol.detail, hand_wrench=hand, solver_ms=sol.solver_ms))
+    return out
+
+
+_NO_P = np.zeros(0)
+
+
+def _compiled():
+    """:mod:`solvers.single_grasp`, imported on first use (it imports numba)."""
+    global _single_grasp
+    if _single_grasp is None:
+        from . import single_grasp
+
+        _single_grasp = single_grasp
+    return _single_grasp
+
+
+_single_grasp = None
 
 
 def environment_contacts(environment, dim: int):
@@ -218,6 +304,30 @@ def environment_contacts(environment, dim: int):
         raise InvalidInput("environment", "shape", f"environment points and normals must both be (n_e, {dim}) "
                            f"with n_e >= 1, got {points.shape} and {normals.shape}")
     return points, normals
+
+
+def conditioned_load(A: np.ndarray, ws: np.ndarray, Gc: np.ndarray, pinv: np.ndarray) -> np.ndarray:
+    """The load ``A ws`` about the conditioned frame, less its part outside range(Gc) when
+    that part is no larger than the rounding of the product.
+
+    With c far from the contacts the torque rows of A ws are differences of terms of size
+    |c - c'| / rho' |F|, so a load the grasp balances exactly (a force through the two
+    fingers' line, say) comes out with a sliver G cannot balance, about eps times those
+    terms, and the program would call it infeasible. Shapes: A (D, D), ws (D,), Gc (D, n_f),
+    pinv = Gc^+ (n_f, D); the result (D,).
+
+    >>> A, Gc = np.eye(2), np.array([[1.0], [0.0]])
+    >>> conditioned_load(A, np.array([1.0, 1e-17]), Gc, np.linalg.pinv(Gc)).tolist()
+    [1.0, 0.0]
+    """
+    b = A @ ws
+    off = b - Gc @ (pinv @ b)
+    bound = _ROUNDING * (np.abs(A) @ np.abs(ws))  # the size of the terms each row sums
+    return b - off if off @ off <= bound @ bound else b
+
+
+#: relative rounding of a D-term dot product (and of the load's own torque), with room
+_ROUNDING = 16 * np.finfo(float).eps
 
 
 def _pinv_and_null_space(G: np.ndarray, rtol: float = 1e-9):

@@ -45,8 +45,8 @@ from graspq.limits import DEFAULTS, LIMITS
 from .backends.clarabel_backend import solve_clarabel
 from .closure_fast import positive_span_lp, separating_direction
 from .closure_result import CLOSURE_TOL
-from .cones import primitive_wrenches
-from .contacts import Grasp
+from .cones import _unit_circle, primitive_wrenches
+from .contacts import ContactModel, Grasp
 from .frames import conditioned, covector_back
 from .grasp_map import numerical_rank
 from .hull import (Facets, GrowingHull, exact_nearest, facets_hold, facets_qhull, hull_facets, hull_vertices,
@@ -371,6 +371,16 @@ def epsilon_l1(grasp: Grasp, m: int = DEFAULTS.cone_edges, pyramid: str = "inscr
     >>> round(float(epsilon_l1(g)), 6)
     0.5
     """
+    hard = all(model is ContactModel.HARD for model in grasp.models)
+    if grasp.single and grasp.dim == 3 and hard and screen != "none":
+        from . import single_grasp as lean
+
+        # one compiled call for the wrenches, the frame and the rank screen (a single call's cost)
+        W, A, rank = lean.framed_hard_wrenches(grasp.positions[0], grasp.frames[0], grasp.friction[0],
+                                               grasp.center[0], float(grasp.torque_scale[0]), *_unit_circle(m, pyramid))
+        if rank < W.shape[0]:
+            return np.float64(0.0)
+        return epsilon_l1_screened(W[None], backend, screen, m, A[None])[0]
     W, A = framed_wrenches(grasp, m, pyramid)
     if backend == "qhull" and _two_soft_fingers(grasp):
         return grasp.unbatch(_epsilon_two_soft_screened(W, m, backend, A))

@@ -180,6 +180,12 @@ class _Persistent:
             values = values * e[self.rows] * d[self.cols]
             q, b = q * d, b * e
             p = None if p is None else p * d * d
+        return self.run(values, p, q, b, scales)
+
+    def run(self, values, p, q, b, scales=None):
+        """Solve with the A values ``values`` (CSC order of the pattern), diagonal ``p``
+        (or None), q and b, all equilibrated already (``scales``: the (e, d) to map the
+        answer back with, or None)."""
         t0 = time.perf_counter()
         if self.solver is None:
             self._setup(values, p, q, b)
@@ -203,23 +209,48 @@ def solve_clarabel(program: ConvexProgram, key=None, structure: Callable[[], Con
         A, _, _ = program.stacked()
         runner = _Persistent(program, A != 0, time_limit)
     else:
-        cache = getattr(_local, "cache", None)
-        if cache is None:
-            cache = _local.cache = {}
-        runner = cache.get((key, time_limit))
-        if runner is None:
-            S, _, _ = structure().stacked()
-            runner = _Persistent(program, S != 0, time_limit)
-            if len(cache) > 256:
-                cache.clear()
-            cache[(key, time_limit)] = runner
-    sol = runner.solve(program)
+        runner = persistent(key, structure, time_limit)
+    return solution(runner.solve(program), len(program.b_eq), t0)
+
+
+def persistent(key, structure: Callable[[], ConvexProgram], time_limit: float) -> "_Persistent":
+    """This thread's solver for the structure ``key`` (made from ``structure()`` the first time)."""
+    cache = getattr(_local, "cache", None)
+    if cache is None:
+        cache = _local.cache = {}
+    runner = cache.get((key, time_limit))
+    if runner is None:
+        program = structure()
+        S, _, _ = program.stacked()
+        runner = _Persistent(program, S != 0, time_limit)
+        if len(cache) > 256:
+            cache.clear()
+        cache[(key, time_limit)] = runner
+    return runner
+
+
+def _status_name(status) -> str:
+    """Clarabel's status as its name ("Solved", ...), cached by status (str() of one costs microseconds)."""
+    try:
+        return _NAMES[status]
+    except KeyError:
+        name = _NAMES[status] = str(status).split(".")[-1]
+        return name
+    except TypeError:  # an unhashable status
+        return str(status).split(".")[-1]
+
+
+_NAMES: dict = {}
+
+
+def solution(sol: "_Scaled", n_eq: int, t0: float) -> Solution:
+    """The :class:`Solution` of a Clarabel answer (``n_eq`` equality rows first; ``t0``
+    the call's perf_counter start, for its solve_ms)."""
     ms = (time.perf_counter() - t0) * 1e3
-    name = str(sol.status).split(".")[-1]
+    name = _status_name(sol.status)
     status = _STATUS.get(name, "numerical_failure")
     x = np.asarray(sol.x)
     z = np.asarray(sol.z)
-    n_eq = len(program.b_eq)
     inside = sol.inside * 1e3
     if status == "optimal":
         return Solution(status, x, z[:n_eq].copy(), float(sol.obj_val), ms, name, inside)
