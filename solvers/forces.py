@@ -19,8 +19,11 @@ manipulating part is ``G^+ F_os``.
 
 from __future__ import annotations
 
+import math
+import threading
 import time
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -154,7 +157,8 @@ def optimal_forces(grasp: Grasp, wrenches, objective: str = "min_normal_sum",
     D = grasp.wrench_dim
     if W.shape[-1] != D or W.ndim != 2:
         raise InvalidInput("wrenches", "shape", f"external wrenches must have {D} entries each, got shape {W.shape}")
-    if not np.isfinite(W.sum()) and not np.isfinite(W).all():  # a finite sum has finite terms
+    flat = W.ravel()  # a finite sum of squares has finite terms (one dot product: cheaper than isfinite)
+    if not math.isfinite(flat @ flat) and not np.isfinite(W).all():
         raise InvalidInput("wrenches", "not_finite", "external wrenches must be finite")
     chosen = dispatch.choose("optimal_forces", backend, cones=cone == "exact", quadratic=objective == "min_norm")
     if (chosen == "clarabel" and cone == "exact" and environment is None and hand_jacobian is None
@@ -229,7 +233,12 @@ def warm_up() -> None:
 
 def _lean_applies(grasp: Grasp) -> bool:
     """One 3-D grasp of hard contacts: :mod:`solvers.single_grasp` computes its maps and results."""
-    return grasp.single and grasp.dim == 3 and all(model is ContactModel.HARD for model in grasp.models)
+    return grasp.single and grasp.dim == 3 and _all_hard(grasp.models)
+
+
+@lru_cache(maxsize=256)
+def _all_hard(models: tuple) -> bool:
+    return all(model is ContactModel.HARD for model in models)
 
 
 def _optimal_forces_lean(grasp: Grasp, W: np.ndarray, objective: str, f_max, m: int, time_limit: float):
@@ -243,14 +252,10 @@ def _optimal_forces_lean(grasp: Grasp, W: np.ndarray, objective: str, f_max, m: 
     P, R, c, mu = grasp.positions[0], grasp.frames[0], grasp.center[0], grasp.friction[0]
     rho = float(grasp.torque_scale[0])
     G, Gc, A, pinv, N = lean.maps(P, R, c, rho, lean.probe_flat(nf, nf), nf)
-    layout = force_layout(grasp.models, 3)
+    layout, runner, rows = _lean_program(grasp.models, objective, m, time_limit, mu.tobytes(),
+                                         None if f_max is None else np.asarray(f_max, float).tobytes())
     key = ("forces", grasp.models, 3, objective, f_max is not None, "exact", m, 0)
     structure = lambda: structure_program(layout, 6, objective, f_max is not None, "exact", m)  # noqa: E731
-    runner = clarabel_backend.persistent(key, structure, time_limit)
-    # hard contacts: neither rho nor the torsion coefficients enter the rows (one cache entry for all)
-    rows = program_rows(layout, objective, "exact", m, 0, frozen(mu), None, 1.0,
-                        None if f_max is None else frozen(np.broadcast_to(np.asarray(f_max, float), (k,))),
-                        None, None)
     p = rows.p
     values, balanced = lean.program_values(Gc, rows.below[0], runner.rows, runner.cols,
                                       _NO_P if p is None else p, clarabel_backend.RUIZ_BALANCED)
@@ -258,24 +263,55 @@ def _optimal_forces_lean(grasp: Grasp, W: np.ndarray, objective: str, f_max, m: 
         return None
     out = []
     for w in W:
-        ws, scale, b_c = lean.load(A, w, rho, Gc, pinv, _ROUNDING)
+        ws, scale, b_c, rhs = lean.load(A, w, rho, Gc, pinv, _ROUNDING, rows.below[1])
         t0 = time.perf_counter()
-        sol = clarabel_backend.solution(runner.run(values, p, rows.q, np.concatenate((-b_c, rows.below[1]))), 6, t0)
+        sol = clarabel_backend.solution(runner.run(values, p, rows.q, rhs), 6, t0)
         if sol.status != "optimal" or sol.x is None:  # statuses and certificates as the general path gives them
             problem = ForceProblem(grasp, 0, Gc, layout, b_c, objective, f_max, "exact", m, key=key, structure=structure)
             out.append(_finish(grasp, 0, G, pinv, N, layout, ws, scale, sol, "clarabel", f_max, "exact", m,
                                objective, problem=problem, frame=A))
             continue
-        f, particular, internal, lam, obj, normals, margins, hand, residual = lean.finish(sol.x, G, pinv, N, b_c, ws,
-                                                                                    scale, R, mu)
+        f, per, particular, internal, lam, obj, normals, margins, torsion, hand, residual = lean.finish(
+            sol.x, G, pinv, N, b_c, ws, scale, R, mu)
         value = -sol.objective if objective == "max_margin" else sol.objective
-        out.append(ForceResult("optimal", value, f, list(f.reshape(k, 3).copy()), obj, normals, particular,
-                               internal, lam, margins, np.full(k, np.nan), float(residual), sol.solve_ms, None,
-                               "clarabel", sol.detail, hand_wrench=hand, solver_ms=sol.solver_ms))
+        out.append(ForceResult("optimal", value, f, list(per), obj, normals, particular, internal, lam, margins,
+                               torsion, float(residual), sol.solve_ms, None, "clarabel", sol.detail,
+                               hand_wrench=hand, solver_ms=sol.solver_ms))
     return out
 
 
 _NO_P = np.zeros(0)
+
+
+def _lean_program(models: tuple, objective: str, m: int, time_limit: float, mu_bytes: bytes, f_max_bytes):
+    """The layout, a solver and the program's rows for one structure, friction and force
+    limit (``mu_bytes``, ``f_max_bytes``: the arrays' bytes, or None): what every call with
+    the same ones shares, looked up once per call. Per thread, as Clarabel's solvers are
+    (:func:`clarabel_backend.persistent`)."""
+    cache = getattr(_lean_local, "cache", None)
+    if cache is None:
+        cache = _lean_local.cache = {}
+    key = (models, objective, m, time_limit, mu_bytes, f_max_bytes)
+    hit = cache.get(key)
+    if hit is not None:
+        return hit
+    k = len(models)
+    has_max = f_max_bytes is not None
+    layout = force_layout(models, 3)
+    runner = clarabel_backend.persistent(("forces", models, 3, objective, has_max, "exact", m, 0),
+                                         lambda: structure_program(layout, 6, objective, has_max, "exact", m),
+                                         time_limit)
+    # hard contacts: neither rho nor the torsion coefficients enter the rows (one cache entry for all)
+    f_max = None if not has_max else np.broadcast_to(np.frombuffer(f_max_bytes), (k,))
+    rows = program_rows(layout, objective, "exact", m, 0, frozen(np.frombuffer(mu_bytes)), None, 1.0,
+                        None if f_max is None else frozen(f_max), None, None)
+    if len(cache) > 256:
+        cache.clear()
+    hit = cache[key] = (layout, runner, rows)
+    return hit
+
+
+_lean_local = threading.local()
 
 
 def _compiled():

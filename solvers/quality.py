@@ -380,7 +380,15 @@ def epsilon_l1(grasp: Grasp, m: int = DEFAULTS.cone_edges, pyramid: str = "inscr
                                                grasp.center[0], float(grasp.torque_scale[0]), *_unit_circle(m, pyramid))
         if rank < W.shape[0]:
             return np.float64(0.0)
-        return epsilon_l1_screened(W[None], backend, screen, m, A[None])[0]
+        # the screens of nearest_facets_screened for one set, the separation tests compiled
+        lazy = screen == "lp" and backend == "qhull"
+        if lazy and single_hull(W.shape[1], m):
+            screen = "rank"
+        if screen != "rank" and lean.separated(W):
+            return np.float64(0.0)
+        if screen == "lp" and not lazy and not len(screened(W[None], "lp")):
+            return np.float64(0.0)
+        return np.float64(nearest_facet(W, backend, edges=m, frame=A, lp=lazy)[0])
     W, A = framed_wrenches(grasp, m, pyramid)
     if backend == "qhull" and _two_soft_fingers(grasp):
         return grasp.unbatch(_epsilon_two_soft_screened(W, m, backend, A))

@@ -9,11 +9,12 @@ of the same formulas, so the answers agree with the general path to rounding
 (tests/test_single_grasp.py):
 
 - forces: the grasp maps about c over rho and about the conditioned frame, the frame
-  change A, the SVD of the conditioned G for G^+ and null(G), the program's data in the
-  solver's CSC order, and from the answer f the decomposition f = G^+(-w) + N lambda, the
-  object-frame forces and the slip margins (``maps``, ``program_values``, ``finish``);
+  change A, the SVD of the conditioned G (one-sided Jacobi, ``svd_wide``) for G^+ and
+  null(G), the program's data in the solver's CSC order, and from the answer f the
+  decomposition f = G^+(-w) + N lambda, the object-frame forces and the slip margins
+  (``maps``, ``program_values``, ``finish``);
 - epsilon_l1: the primitive wrenches about the conditioned frame, A and their rank, the
-  first screen (``framed_hard_wrenches``).
+  first screen (``framed_hard_wrenches``), and the separation tests (``separated``).
 
 Anything else takes the general path. This module imports numba, so the callers import it
 on first use (half a second a process), and numba keeps the machine code in
@@ -70,6 +71,64 @@ def frame_change(c, rho, centre, spread):  # pragma: no cover - compiled
 
 
 @_jit
+def svd_wide(M):  # pragma: no cover - compiled
+    """The thin SVD of a wide M (p, n), p <= n: U (p, p), s (p,) descending, V (n, p) with
+    M = U diag(s) V^T, by one-sided Jacobi (Hestenes) on the columns of M^T: plane
+    rotations W make M^T W's columns orthogonal, and then M^T W = V diag(s), M = W diag(s)
+    V^T. For the 6 x 3k grasp map this is a few microseconds where LAPACK's driver costs
+    ten (its calls and workspace), with singular values as accurate (Demmel and Veselic,
+    1992). Columns of V for zero singular values are zero."""
+    p, n = M.shape
+    B = np.ascontiguousarray(M.T).copy()  # (n, p)
+    W = np.eye(p)
+    for _ in range(60):
+        rotated = False
+        for i in range(p - 1):
+            for j in range(i + 1, p):
+                a, b, c = 0.0, 0.0, 0.0
+                for r in range(n):
+                    a += B[r, i] * B[r, i]
+                    b += B[r, j] * B[r, j]
+                    c += B[r, i] * B[r, j]
+                if c == 0.0 or abs(c) <= 1e-15 * np.sqrt(a * b):
+                    continue
+                rotated = True
+                zeta = (b - a) / (2.0 * c)
+                t = (1.0 if zeta >= 0 else -1.0) / (abs(zeta) + np.sqrt(1.0 + zeta * zeta))
+                cs = 1.0 / np.sqrt(1.0 + t * t)
+                sn = cs * t
+                for r in range(n):
+                    bi, bj = B[r, i], B[r, j]
+                    B[r, i] = cs * bi - sn * bj
+                    B[r, j] = sn * bi + cs * bj
+                for r in range(p):
+                    wi, wj = W[r, i], W[r, j]
+                    W[r, i] = cs * wi - sn * wj
+                    W[r, j] = sn * wi + cs * wj
+        if not rotated:
+            break
+    norms = np.empty(p)
+    for j in range(p):
+        acc = 0.0
+        for r in range(n):
+            acc += B[r, j] * B[r, j]
+        norms[j] = np.sqrt(acc)
+    order = np.argsort(-norms)
+    U = np.empty((p, p))
+    s = np.empty(p)
+    V = np.zeros((n, p))
+    for q in range(p):
+        j = order[q]
+        s[q] = norms[j]
+        for r in range(p):
+            U[r, q] = W[r, j]
+        if norms[j] > 0:
+            for r in range(n):
+                V[r, q] = B[r, j] / norms[j]
+    return U, s, V
+
+
+@_jit
 def maps(P, R, c, rho, probe_flat, r_probe_max):  # pragma: no cover - compiled
     """G about c over rho and Gc about the conditioned frame (6, 3k), the frame change A
     (6, 6) with w' = A w, Gc^+ (3k, 6) and the canonical basis of null(Gc) (3k, r).
@@ -98,12 +157,7 @@ def maps(P, R, c, rho, probe_flat, r_probe_max):  # pragma: no cover - compiled
             Gc[4, col] = r2[2] * v0 - r2[0] * v2
             Gc[5, col] = r2[0] * v1 - r2[1] * v0
     A = frame_change(c, rho, centre, spread)
-    # The SVD of Gc from a QR of its transpose, Gc^T = Q Rq, and the SVD of the small
-    # Rq^T = U S V^T (6 x min(n_f, 6)): Gc = U S (Q V)^T, whose singular values are Rq's
-    # to rounding (Q is orthonormal), at half the cost of Gc's own full SVD.
-    Q, Rq = np.linalg.qr(np.ascontiguousarray(Gc.T))
-    U, s, Vt = np.linalg.svd(np.ascontiguousarray(Rq.T))
-    V = Q @ np.ascontiguousarray(Vt.T)  # (n_f, p): Gc's right singular vectors
+    U, s, V = svd_wide(Gc)
     smax = max(s[0], 1e-300)
     rank = 0
     for v in s:
@@ -171,11 +225,11 @@ def program_values(Gc, below_A, rows, cols, p, balanced_at):  # pragma: no cover
 
 
 @_jit
-def load(A, w, rho, Gc, pinv, rounding):  # pragma: no cover - compiled
-    """The scaled load ws = S w (torque rows over rho), the scaling S (6,) and
+def load(A, w, rho, Gc, pinv, rounding, b_rest):  # pragma: no cover - compiled
+    """The scaled load ws = S w (torque rows over rho), the scaling S (6,),
     :func:`solvers.forces.conditioned_load` of it: b = A ws about the conditioned frame,
     less its part outside range(Gc) when that is within ``rounding`` times the terms each
-    row of A ws sums."""
+    row of A ws sums, and the program's right-hand side [-b; b_rest]."""
     scale = np.ones(6)
     for a in range(3, 6):
         scale[a] = 1.0 / rho
@@ -193,14 +247,18 @@ def load(A, w, rho, Gc, pinv, rounding):  # pragma: no cover - compiled
         bb += rounding * rounding * bound[i] * bound[i]
     if oo <= bb:
         b = b - off
-    return ws, scale, b
+    rhs = np.empty(6 + b_rest.shape[0])
+    rhs[:6] = -b
+    rhs[6:] = b_rest
+    return ws, scale, b, rhs
 
 
 @_jit
 def finish(x, G, pinv, N, b, ws, scale, R, mu):  # pragma: no cover - compiled
-    """From an optimal x (f first, 3 coordinates a contact: t1, t2, n): f, the particular
-    part Gc^+ (-b) and the internal part f - particular, lambda = N^T internal, the forces
-    in the object frame (k, 3), the normal forces, the slip margins, G f and the residual
+    """From an optimal x (f first, 3 coordinates a contact: t1, t2, n): f, f per contact
+    (k, 3, a copy), the particular part Gc^+ (-b) and the internal part f - particular,
+    lambda = N^T internal, the forces in the object frame (k, 3), the normal forces, the
+    slip margins, the torsion margins (NaN: no soft finger), G f and the residual
     |G f + ws| in SI (``scale``: the torque scaling S, ws = S w)."""
     nf = G.shape[1]
     k = nf // 3
@@ -222,7 +280,9 @@ def finish(x, G, pinv, N, b, ws, scale, R, mu):  # pragma: no cover - compiled
     for a in range(6):
         d = (hand[a] + ws[a]) / scale[a]
         res += d * d
-    return f, particular, internal, lam, obj, normals, margins, hand / scale, np.sqrt(res)
+    torsion = np.full(k, np.nan)
+    return (f, f.reshape(k, 3).copy(), particular, internal, lam, obj, normals, margins, torsion, hand / scale,
+            np.sqrt(res))
 
 
 @_jit
@@ -254,6 +314,43 @@ def framed_hard_wrenches(P, R, mu, c, rho, cs, sn):  # pragma: no cover - compil
         if v > RANK_RTOL * smax:
             rank += 1
     return W, frame_change(c, rho, centre, spread), rank
+
+
+@_jit
+def separated(W):  # pragma: no cover - compiled
+    """The separation tests of :func:`solvers.quality.certainly_not_closed` on one full-rank
+    wrench set W (6, M): True when some direction d among +-e_i, the wrenches' centroid and
+    its force and torque parts has d . w_j >= 0 for every j (the origin is then not inside
+    conv(W)). The +-e_i tests read the entries' signs, the others their dot products."""
+    D, M = W.shape
+    for a in range(D):
+        nonneg, nonpos = True, True
+        for j in range(M):
+            v = W[a, j]
+            nonneg &= v >= 0
+            nonpos &= v <= 0
+        if nonneg or nonpos:
+            return True
+    centroid = np.zeros(D)
+    for a in range(D):
+        centroid[a] = W[a].sum() / M
+    for lo, hi in ((0, D), (0, 3), (3, D)):
+        nonzero = False
+        for a in range(lo, hi):
+            nonzero |= centroid[a] != 0
+        if not nonzero:
+            continue
+        ok = True
+        for j in range(M):
+            p = 0.0
+            for a in range(lo, hi):
+                p += centroid[a] * W[a, j]
+            if p < 0:
+                ok = False
+                break
+        if ok:
+            return True
+    return False
 
 
 @lru_cache(maxsize=64)

@@ -308,7 +308,10 @@ def test_batch_equals_one_by_one():
     closed = force_closure_exact(batch).closed
     for i in range(40):
         one = make_grasp(ps[i], ns[i], friction=0.6)
-        assert epsilon_l1(one) == eps[i]
+        # a single grasp's wrenches come from the compiled path (solvers/single_grasp.py),
+        # whose sums run in another order than numpy's: equal to rounding, not bit for bit
+        assert epsilon_l1(one) == pytest.approx(eps[i], rel=1e-13, abs=0)
+        assert (epsilon_l1(one) > 0) == (eps[i] > 0)
         assert force_closure_exact(one).closed == closed[i]
     assert eps.shape == (40,)
 

@@ -241,6 +241,42 @@ def test_framed_wrenches_are_the_general_paths(spec, m, pyramid):
     assert rank == solvers.numerical_rank(W_ref[0])
 
 
+@settings(max_examples=200, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), k=st.integers(2, 10), rank=st.integers(0, 6),
+       log_scale=st.floats(-8, 8))
+def test_jacobi_svd_is_lapacks(seed, k, rank, log_scale):
+    """svd_wide (one-sided Jacobi) of a 6 x 3k matrix, of full rank or of rank r < 6:
+    the singular values of LAPACK's SVD to rounding, the same numerical rank, U
+    orthogonal, V's columns of nonzero singular values orthonormal, and U S V^T = M."""
+    rng = np.random.default_rng(seed)
+    n = 3 * k
+    M = rng.normal(size=(6, n)) if rank == 6 else rng.normal(size=(6, rank)) @ rng.normal(size=(rank, n))
+    M *= np.exp(log_scale)
+    U, s, V = single_grasp.svd_wide(M)
+    s_ref = np.linalg.svd(M, compute_uv=False)
+    top = max(s_ref[0], 1e-300)
+    np.testing.assert_allclose(s, s_ref, rtol=0, atol=1e-13 * top)
+    assert (s > 1e-9 * max(s[0], 1e-300)).sum() == (s_ref > 1e-9 * top).sum() == rank
+    np.testing.assert_allclose(U.T @ U, np.eye(6), atol=1e-13)
+    np.testing.assert_allclose(V[:, :rank].T @ V[:, :rank], np.eye(rank), atol=1e-13)
+    np.testing.assert_allclose(U @ np.diag(s) @ V.T, M, atol=1e-13 * top)
+
+
+@settings(max_examples=150, deadline=None)
+@given(spec=grasp_specs(dims=(3,), k_min=2, k_max=8, models="hard", center_radius=1.0),
+       m=st.sampled_from([3, 4, 8]), flip=st.integers(0, 5))
+def test_separated_is_certainly_not_closed(spec, m, flip):
+    """The compiled separation tests decide as certainly_not_closed's (rank aside), on
+    wrench sets closed or not, and on ones made separable along an axis (|row ``flip``|)."""
+    from graspq.solvers.quality import certainly_not_closed
+
+    W = framed_wrenches(spec.build(), m)[0][0]
+    for V in (W, W * np.where(np.arange(6) == flip, 0, 1)[:, None] + np.abs(W) * (np.arange(6) == flip)[:, None]):
+        if solvers.numerical_rank(V) < 6:
+            continue
+        assert single_grasp.separated(np.ascontiguousarray(V)) == bool(certainly_not_closed(V[None])[0])
+
+
 @settings(max_examples=80, deadline=None)
 @given(spec=grasp_specs(dims=(3,), k_min=2, k_max=7, models="hard"), m=st.sampled_from([4, 8]),
        pyramid=st.sampled_from(["inscribed", "circumscribed"]))

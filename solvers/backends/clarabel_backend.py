@@ -150,6 +150,7 @@ class _Persistent:
         self.starts = np.cumsum([0] + sizes[:-1]).astype(np.intp)
         self.group = np.repeat(np.arange(len(sizes)), sizes)
         self.solver = None
+        self._q = None  # the q of the last solve when it was read-only (see run)
         # CSC index arrays of the fixed pattern, so set-up only fills in values
         self.indices = self.rows.astype(np.int64)
         self.indptr = np.searchsorted(self.cols, np.arange(self.shape[1] + 1)).astype(np.int64)
@@ -189,10 +190,16 @@ class _Persistent:
         t0 = time.perf_counter()
         if self.solver is None:
             self._setup(values, p, q, b)
+        elif q is self._q:  # the same read-only q as the last solve (a cached program's): not sent again
+            if p is None:
+                self.solver.update(A=values, b=b)
+            else:
+                self.solver.update(P=p, A=values, b=b)
         elif p is None:
             self.solver.update(A=values, q=q, b=b)
         else:
             self.solver.update(P=p, A=values, q=q, b=b)
+        self._q = q if not q.flags.writeable else None
         sol = self.solver.solve()
         return _Scaled(sol, scales, time.perf_counter() - t0)
 
