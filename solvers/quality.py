@@ -627,7 +627,8 @@ def unique_rows(X: np.ndarray) -> np.ndarray:
 
 def epsilon_linf_single(W: np.ndarray, counts: list[int], backend: str = "qhull",
                         rtol: float = 1e-10, max_iter: int = 500, per_round: int = 4,
-                        start: np.ndarray | None = None, frame: np.ndarray | None = None) -> float:
+                        start: np.ndarray | None = None, frame: np.ndarray | None = None,
+                        seeds: np.ndarray | None = None) -> float:
     """epsilon of the L-infinity GWS without forming the whole Minkowski sum.
 
     Expanding-polytope iteration. Q = conv(support points found so far) lies inside
@@ -644,14 +645,29 @@ def epsilon_linf_single(W: np.ndarray, counts: list[int], backend: str = "qhull"
     facets (sums of coplanar cone edges), the nearest ones need only a few.
     ``frame`` (D, D): W are conditioned wrenches A w, epsilon is that of w (as for
     :func:`expanding_subset`).
+
+    ``seeds`` (S, D): directions whose support points of P start Q instead (vertices of P,
+    where the primitive wrenches are mostly inside it: the loop then makes half the
+    rounds on a hull of fewer facets). Q need not hold the origin then: while it does not,
+    rounds refine the facets nearest it (the most negative offsets), and a facet with
+    the origin on its outer side that supports P proves epsilon 0. ``start`` (or all of
+    W) is added if the seeds' points span less than D dimensions.
     """
-    points = W.T[start] if start is not None else W.T.copy()
+    if seeds is not None and backend == "qhull":
+        points = unique_rows(linf_support(W, counts, seeds)[0])
+        backup = W.T[start] if start is not None else W.T.copy()
+    else:
+        points, backup = (W.T[start] if start is not None else W.T.copy()), None
     hull = GrowingHull(points) if backend == "qhull" else None
     best_upper = np.inf
     checked = hull is None  # rounds read the incremental hull unchecked; answers come checked
     for _ in range(max_iter):
         facets = hull.facets(checked) if hull is not None else hull_facets(points, backend, premerge=False)
-        if not facets.full or facets.epsilon() <= 0:
+        if not facets.full and backup is not None:
+            hull.add(backup)
+            points, backup = np.vstack([points, backup]), None
+            continue
+        if not facets.full or (seeds is None and facets.epsilon() <= 0):
             if not (checked or facets_hold(facets, hull.points)):
                 checked = True  # a flipped facet: this round again, from a checked hull
                 continue
@@ -668,16 +684,34 @@ def epsilon_linf_single(W: np.ndarray, counts: list[int], backend: str = "qhull"
             if not (checked or facets_hold(facets, hull.points)):
                 checked = True
                 continue
-            return lower
+            return max(lower, 0.0)  # (below 0 only from seeds: P then lies on one side of the origin)
         if not checked and not facets_hold(facets, hull.points, rows=near):
             checked = True  # a facet refined here is flipped: its support points may be in the hull already
             continue
         checked = hull is None
         fresh = unique_rows(new_points[h > facets.offsets[near] + rtol * max(1.0, own)])
+        if not len(fresh) and lower <= 0:
+            return 0.0  # (checked) a facet with the origin outside it supports P: not closed
         if hull is not None:
             hull.add(fresh)
         points = np.vstack([points, fresh])
     raise RuntimeError("L-infinity epsilon did not converge")
+
+
+#: how many of the L1 hull's nearest facets seed the L-infinity loop (besides +-e_i): 2 to
+#: 6 measured alike on 16 closed grasps (k = 4, m = 8), about half the time of starting
+#: from the L1 hull's own points
+LINF_SEED_FACETS = 4
+
+
+def linf_seeds(Wg: np.ndarray, start: np.ndarray, frame: np.ndarray | None) -> np.ndarray:
+    """Start directions for :func:`epsilon_linf_single` of a closed set Wg (D, M): the
+    normals of the LINF_SEED_FACETS facets nearest the origin of the hull of Wg's subset
+    ``start`` (the L1 loop's final one; nearest in the wrenches' own frame) and +-e_i."""
+    f = hull_facets(Wg.T[start], premerge=False)
+    near = np.argsort(f.offsets * facet_scale(f, frame))[:LINF_SEED_FACETS]
+    D = Wg.shape[0]
+    return np.vstack([f.normals[near], np.eye(D), -np.eye(D)])
 
 
 def epsilon_linf(grasp: Grasp, m: int = DEFAULTS.cone_edges, pyramid: str = "inscribed", backend: str = "qhull"):
@@ -693,8 +727,9 @@ def epsilon_linf(grasp: Grasp, m: int = DEFAULTS.cone_edges, pyramid: str = "ins
     lazy = backend == "qhull"  # the L1 loop runs the LP only if its hulls leave closure open
     for g in screened(W, "vector" if lazy else "lp"):
         eps, _, start = nearest_facet(W[g], backend, edges=m, frame=A[g], lp=lazy)
-        if eps > 0:  # the L1 hull's final subset holds the origin: the L-infinity loop starts there
-            out[g] = epsilon_linf_single(W[g], counts, backend, start=start, frame=A[g])
+        if eps > 0:  # closed: the L-infinity loop starts from P's points along the L1 hull's nearest facets
+            out[g] = epsilon_linf_single(W[g], counts, backend, start=start, frame=A[g],
+                                         seeds=linf_seeds(W[g], start, A[g]) if backend == "qhull" else None)
     return grasp.unbatch(out)
 
 

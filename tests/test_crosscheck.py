@@ -403,16 +403,48 @@ def _flipped_facet_case():
     return g, counts, hull_facets(P, "qhull").epsilon()
 
 
+@pytest.mark.parametrize("seeded", [False, True], ids=["from-l1-points", "from-seeds"])
 @pytest.mark.parametrize("per_round", [1, 2, 4, 6, 8])
-def test_epsilon_linf_loop_survives_a_flipped_incremental_facet(per_round):
+def test_epsilon_linf_loop_survives_a_flipped_incremental_facet(per_round, seeded):
     # with 6 points a round, qhull's incremental run without premerging ended with a
     # flipped facet (the origin "outside", epsilon 0) and no error; such facets are now
-    # refused and the hull rebuilt, and every round size gives the brute-force answer
+    # refused and the hull rebuilt, and every round size gives the brute-force answer,
+    # started from the L1 hull's points or from P's points along seed directions
     g, counts, expected = _flipped_facet_case()
     W, A = quality.framed_wrenches(g, 8)
     _, _, start = quality.nearest_facet(W[0], edges=8, frame=A[0])
-    eps = quality.epsilon_linf_single(W[0], counts, per_round=per_round, start=start, frame=A[0])
+    seeds = quality.linf_seeds(W[0], start, A[0]) if seeded else None
+    eps = quality.epsilon_linf_single(W[0], counts, per_round=per_round, start=start, frame=A[0], seeds=seeds)
     assert expected > 0.1 and eps == pytest.approx(expected, rel=1e-9)
+
+
+def test_seeded_epsilon_linf_loop_is_the_unseeded_one():
+    """On 16 closed grasps (4 hard contacts, m = 8, the benchmark's pool): the loop started
+    from P's points along the seed directions (whose hull mostly leaves the origin
+    outside at first) ends on the same epsilon as the loop started from the L1 hull's
+    points; and for a seed set whose Q holds the origin or not, a set that is not closed
+    gives 0 (a facet with the origin outside it supports P)."""
+    pool = bench_module("core").closed_pool(np.random.default_rng(5), 16, 4, 8)
+    counts = contact_wrench_counts(pool.models, 8, 3)
+    W, A = quality.framed_wrenches(pool, 8)
+    outside_at_first = 0
+    for i in range(pool.batch_size):
+        eps_l1, _, start = quality.nearest_facet(W[i], edges=8, frame=A[i])
+        assert eps_l1 > 0
+        seeds = quality.linf_seeds(W[i], start, A[i])
+        q0 = hull_facets(quality.unique_rows(quality.linf_support(W[i], counts, seeds)[0]), "qhull")
+        outside_at_first += q0.epsilon() <= 0
+        plain = quality.epsilon_linf_single(W[i], counts, start=start, frame=A[i])
+        seeded = quality.epsilon_linf_single(W[i], counts, start=start, frame=A[i], seeds=seeds)
+        assert seeded == pytest.approx(plain, rel=1e-9) and seeded >= eps_l1
+    assert outside_at_first >= 1  # the refinement from outside ran
+    # not closed: every contact pushes along +z, so no wrench has a negative z force
+    P = np.array([[0.03, 0, 0], [-0.03, 0, 0], [0, 0.03, 0], [0, -0.03, 0]])
+    g = solvers.make_grasp(P, np.tile([0.0, 0.0, 1.0], (4, 1)), friction=0.5)
+    Wn = solvers.primitive_wrenches(g, 8)
+    start = np.ones(Wn.shape[1], bool)
+    for seeds in (np.vstack([np.eye(6), -np.eye(6)]), np.array([[0.0, 0, -1, 0, 0, 0]])):
+        assert quality.epsilon_linf_single(Wn, counts, start=start, seeds=seeds) == 0.0
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
