@@ -187,7 +187,9 @@ def expanding_subset(Wg: np.ndarray, backend: str = "qhull", rtol: float = 1e-12
     Q = conv(a subset of the wrenches) lies inside the GWS P, so eps(Q) <= eps(P), and
     eps(P) <= h_P(u) = max_j u . w_j for every unit u. Start from the wrenches that are
     extreme along the force axes; each round adds, for every facet of Q closer
-    than the best upper bound, the wrench extreme along its normal. When the bounds
+    than the best upper bound, the wrench extreme along its normal (while the origin is
+    outside Q, only the facets it is outside of when all would more than double Q:
+    VISIBLE_ONLY_ABOVE). When the bounds
     meet, the nearest facet of Q supports P: eps(P) = eps(Q), the same facet plane a
     hull of all wrenches finds. Small hulls are much cheaper than one hull of all M
     points, whose degenerate (coplanar per contact) structure makes qhull slow.
@@ -254,6 +256,9 @@ def expanding_subset(Wg: np.ndarray, backend: str = "qhull", rtol: float = 1e-12
         supported = h_p <= own_offsets + rtol * max(1.0, abs(own))
         grow = (offsets[rows] < best_upper) & ~supported
         new = j[grow][~chosen[j[grow]]]
+        if lower <= 0 and new.size > VISIBLE_ONLY_ABOVE * chosen.sum():
+            visible = grow & (own_offsets <= 0)  # the facets the origin is outside of: they grow Q over it
+            new = np.unique(j[visible][~chosen[j[visible]]])
         met = lower > 0 and best_upper - lower <= rtol * max(1.0, own) * scale[near]
         outside = lower <= 0 and bool((supported & (own_offsets <= 0)).any())
         if (met or outside or new.size == 0) and f.joggle > 0:
@@ -485,6 +490,16 @@ GROW_MIN_WRENCHES = 14
 GROW_MAX_SHARE = 3
 EXPANDING_MIN_EDGES = 8
 EXPANDING_MIN_WRENCHES_FEW_EDGES = 32
+
+
+# A round with the origin still outside Q whose facets would bring in more new wrenches
+# than Q has brings in only those of the facets the origin is outside of (the ones that
+# grow Q over it). Measured on 8 closed grasps a cell, k = 3..16, m = 4 and 8, against
+# bringing in all: medians 0.99-1.05x, single grasps up to 3.3x faster and at worst 0.86x;
+# nine 4-edge contacts whose loop ran 6, 7, 11, 26, 28 wrenches (as slow as one plain hull
+# of all 36) now run 6, 7, 11, 12, 19, 21 (2.5x faster). Limiting every such round measured worse
+# (down to 0.5x on some grasps), as did limiting from half of Q's size.
+VISIBLE_ONLY_ABOVE = 1.0
 
 
 def single_hull(M: int, edges: int | None = None) -> bool:

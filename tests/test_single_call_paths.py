@@ -27,7 +27,7 @@ from graspq.solvers.frames import frame_change
 from graspq.solvers.grasp_map import force_layout
 from graspq.solvers.screws import cross_rows, skew, wrench_transform
 
-from conftest import grasp_specs, random_batch
+from conftest import bench_module, grasp_specs, random_batch
 
 GM = sys.modules["graspq.solvers.grasp_map"]  # the module, not the function of that name
 finite = st.floats(-1e3, 1e3, allow_nan=False, allow_subnormal=False)
@@ -218,6 +218,32 @@ def test_expanding_loops_answer_from_checked_facets():
             every = facets_qhull(minkowski_vertices(W, counts))  # all of the Minkowski sum's vertices
             assert epsilon_linf_single(W, counts, start=chosen) == pytest.approx(every.epsilon(), rel=1e-9)
             done += 1
+
+
+def test_expanding_loop_growing_over_the_origin_by_its_visible_facets(monkeypatch):
+    """While the origin is outside Q, a round that would more than double Q brings in only
+    the wrenches of the facets the origin is outside of (VISIBLE_ONLY_ABOVE): on closed
+    and open grasps of 9 four-edge contacts the loop ends on other subsets with the rule
+    than without it, and on the same epsilon as one hull of all wrenches either way."""
+    from graspq.solvers import quality
+    from graspq.solvers.hull import hull_facets
+
+    pool = bench_module("core").closed_pool(np.random.default_rng(1), 6, 9, 4)
+    open_ones, _ = bench_module("core").candidates(np.random.default_rng(1), 6, 9)
+    differ = 0
+    for batch in (pool, open_ones):
+        W, A = quality.framed_wrenches(batch, 4)
+        for i in range(batch.batch_size):
+            every = quality.facet_scale(f := hull_facets(W[i].T, "qhull"), A[i]) * f.offsets
+            expected = max(float(every.min()), 0.0)
+            answers = {}
+            for above in (quality.VISIBLE_ONLY_ABOVE, np.inf):
+                monkeypatch.setattr(quality, "VISIBLE_ONLY_ABOVE", above)
+                eps, _, chosen = quality.expanding_subset(W[i], frame=A[i])
+                assert eps == pytest.approx(expected, rel=1e-9, abs=1e-12)
+                answers[above] = chosen.sum()
+            differ += len(set(answers.values())) > 1
+    assert differ >= 1
 
 
 def test_q0_runs_through_scipys_wrapper_give_convexhulls_facets(monkeypatch):
