@@ -18,9 +18,10 @@ COPY service ./service
 COPY batch ./batch
 COPY client ./client
 RUN python -m venv /opt/graspq && /opt/graspq/bin/pip install .
-# compile the single-grasp force kernels (numba) into the installed package's __pycache__, so
-# a container does not compile them at start-up (on a CPU unlike the build's, numba compiles
-# again into the user's cache under /data)
+# compile the single-grasp kernels (numba) at build time into a cache the service's user can
+# write to (numba skips a cache directory it cannot write, and would compile again, 7-20 s, at
+# every container start); on a CPU unlike the build's it compiles again into the same place
+ENV NUMBA_CACHE_DIR=/opt/graspq/numba-cache
 RUN /opt/graspq/bin/python -c "from graspq import solvers; solvers.warm_up()"
 
 FROM python:3.11-slim
@@ -30,7 +31,8 @@ RUN apt-get update && apt-get install -y --no-install-recommends libgomp1 \
     && useradd --system --uid 10001 --home-dir /data graspq \
     && mkdir -p /data && chown graspq /data
 COPY --from=build /opt/graspq /opt/graspq
-ENV PATH=/opt/graspq/bin:$PATH PYTHONUNBUFFERED=1
+RUN chown -R graspq /opt/graspq/numba-cache
+ENV PATH=/opt/graspq/bin:$PATH PYTHONUNBUFFERED=1 NUMBA_CACHE_DIR=/opt/graspq/numba-cache
 USER graspq
 VOLUME /data
 EXPOSE 8000
