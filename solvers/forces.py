@@ -243,9 +243,10 @@ def _all_hard(models: tuple) -> bool:
 
 def _optimal_forces_lean(grasp: Grasp, W: np.ndarray, objective: str, f_max, m: int, time_limit: float):
     """:func:`optimal_forces` of one 3-D grasp of hard contacts, exact cones, Clarabel, no
-    environment or hand: the same program and formulas, the work around the solver in two
-    compiled calls (:mod:`solvers.single_grasp`). A list over the wrenches W (R, 6), or None
-    when the program needs equilibrating (the general path then scales it)."""
+    environment or hand: the same program and formulas, the work around the solver in four
+    compiled calls (:mod:`solvers.single_grasp`: maps, program values, load, finish). A
+    list over the wrenches W (R, 6), or None when the program needs equilibrating (the
+    general path then scales it)."""
     lean = _compiled()
     k = grasp.num_contacts
     nf = 3 * k
@@ -267,7 +268,8 @@ def _optimal_forces_lean(grasp: Grasp, W: np.ndarray, objective: str, f_max, m: 
         t0 = time.perf_counter()
         sol = clarabel_backend.solution(runner.run(values, p, rows.q, rhs), 6, t0)
         if sol.status != "optimal" or sol.x is None:  # statuses and certificates as the general path gives them
-            problem = ForceProblem(grasp, 0, Gc, layout, b_c, objective, f_max, "exact", m, key=key, structure=structure)
+            problem = ForceProblem(grasp, 0, Gc, layout, b_c, objective, f_max, "exact", m, key=key,
+                                   structure=structure)
             out.append(_finish(grasp, 0, G, pinv, N, layout, ws, scale, sol, "clarabel", f_max, "exact", m,
                                objective, problem=problem, frame=A))
             continue

@@ -497,8 +497,8 @@ EXPANDING_MIN_WRENCHES_FEW_EDGES = 32
 # grow Q over it). Measured on 8 closed grasps a cell, k = 3..16, m = 4 and 8, against
 # bringing in all: medians 0.99-1.05x, single grasps up to 3.3x faster and at worst 0.86x;
 # nine 4-edge contacts whose loop ran 6, 7, 11, 26, 28 wrenches (as slow as one plain hull
-# of all 36) now run 6, 7, 11, 12, 19, 21 (2.5x faster). Limiting every such round measured worse
-# (down to 0.5x on some grasps), as did limiting from half of Q's size.
+# of all 36) now run 6, 7, 11, 12, 19, 21 (2.5x faster). Limiting every such round
+# measured worse (down to 0.5x on some grasps), as did limiting from half of Q's size.
 VISIBLE_ONLY_ABOVE = 1.0
 
 
@@ -662,8 +662,8 @@ def epsilon_linf_single(W: np.ndarray, counts: list[int], backend: str = "qhull"
     :func:`expanding_subset`).
 
     ``seeds`` (S, D): directions whose support points of P start Q instead (vertices of P,
-    where the primitive wrenches are mostly inside it: the loop then makes half the
-    rounds on a hull of fewer facets). Q need not hold the origin then: while it does not,
+    where the primitive wrenches are mostly inside it: the loop's hulls then have fewer
+    facets, and it takes about half the time). Q need not hold the origin then: while it does not,
     rounds refine the facets nearest it (the most negative offsets), and a facet with
     the origin on its outer side that supports P proves epsilon 0. ``start`` (or all of
     W) is added if the seeds' points span less than D dimensions.
