@@ -82,6 +82,17 @@ def _frozen(a: np.ndarray) -> np.ndarray:
     return a
 
 
+@lru_cache(maxsize=256)
+def all_hard(models: tuple) -> bool:
+    """Every contact of ``models`` (a Grasp's tuple) is a hard contact (a point contact with
+    friction); cached by the tuple, as the single-grasp paths ask it once per call.
+
+    >>> all_hard((ContactModel.HARD, ContactModel.HARD)), all_hard((ContactModel.HARD, ContactModel.SOFT))
+    (True, False)
+    """
+    return all(model is ContactModel.HARD for model in models)
+
+
 def normal_index(model: ContactModel, dim: int) -> int:
     """Index of ``f_n`` among the contact force coordinates of ``model``."""
     if model is ContactModel.FRICTIONLESS:

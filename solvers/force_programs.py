@@ -74,9 +74,9 @@ def forces_program(G: np.ndarray, layout: ForceLayout, mu: np.ndarray, gamma: np
         raise InvalidInput("cone", "unknown_cone", f"unknown cone {cone!r}; expected one of {CONES}")
     k = len(layout.models)
     fixed = program_rows(layout, objective, cone, m, 0 if env is None else env.shape[1],
-                          frozen(mu), frozen(gamma), float(rho),
-                          None if f_max is None else frozen(np.broadcast_to(np.asarray(f_max, float), (k,))),
-                          frozen(joint_torques), frozen(torque_limits))
+                         frozen(mu), frozen(gamma), float(rho),
+                         None if f_max is None else frozen(np.broadcast_to(np.asarray(f_max, float), (k,))),
+                         frozen(joint_torques), frozen(torque_limits))
     nf, n, sig, s = layout.size, fixed.n, fixed.sig, layout.size
     A_eq = np.zeros((G.shape[0], n))
     A_eq[:, :nf] = G
@@ -89,7 +89,7 @@ def forces_program(G: np.ndarray, layout: ForceLayout, mu: np.ndarray, gamma: np
 
 
 def frozen(a) -> tuple | None:
-    """A hashable copy of an array argument (its shape and bytes), for :func:`_program_rows`."""
+    """A hashable copy of an array argument (its shape and bytes), for :func:`program_rows`."""
     if a is None:
         return None
     a = np.ascontiguousarray(a, dtype=float)
@@ -118,7 +118,7 @@ class _Rows:
 
 @lru_cache(maxsize=256)
 def program_rows(layout: ForceLayout, objective: str, cone: str, m: int, n_env: int, mu_key, gamma_key,
-                  rho: float, f_max_key, joint_key, limits_key) -> _Rows:
+                 rho: float, f_max_key, joint_key, limits_key) -> _Rows:
     mu, gamma, f_max = _thawed(mu_key), _thawed(gamma_key), _thawed(f_max_key)
     joint_torques, torque_limits = _thawed(joint_key), _thawed(limits_key)
     nf = layout.size

@@ -23,7 +23,6 @@ import math
 import threading
 import time
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 
@@ -35,7 +34,7 @@ from .backends import clarabel_backend
 from .backends.highs_backend import INF, solve_lp
 from .cones import cone_support_min, primitive_wrenches
 from .constraints import allowed_motions, constraint_jacobian, split_wrench
-from .contacts import ContactModel, Grasp, make_grasp
+from .contacts import ContactModel, Grasp, all_hard, make_grasp
 from .frames import conditioned, covector_back
 from .force_programs import CONES, OBJECTIVES, ForceProblem, frozen, program_rows, structure_program
 from .grasp_map import canonical_basis, force_layout, grasp_map, null_space_basis, svd_rank
@@ -233,12 +232,7 @@ def warm_up() -> None:
 
 def _lean_applies(grasp: Grasp) -> bool:
     """One 3-D grasp of hard contacts: :mod:`solvers.single_grasp` computes its maps and results."""
-    return grasp.single and grasp.dim == 3 and _all_hard(grasp.models)
-
-
-@lru_cache(maxsize=256)
-def _all_hard(models: tuple) -> bool:
-    return all(model is ContactModel.HARD for model in models)
+    return grasp.single and grasp.dim == 3 and all_hard(grasp.models)
 
 
 def _optimal_forces_lean(grasp: Grasp, W: np.ndarray, objective: str, f_max, m: int, time_limit: float):
@@ -255,8 +249,6 @@ def _optimal_forces_lean(grasp: Grasp, W: np.ndarray, objective: str, f_max, m: 
     G, Gc, A, pinv, N = lean.maps(P, R, c, rho, lean.probe_flat(nf, nf), nf)
     layout, runner, rows = _lean_program(grasp.models, objective, m, time_limit, mu.tobytes(),
                                          None if f_max is None else np.asarray(f_max, float).tobytes())
-    key = ("forces", grasp.models, 3, objective, f_max is not None, "exact", m, 0)
-    structure = lambda: structure_program(layout, 6, objective, f_max is not None, "exact", m)  # noqa: E731
     p = rows.p
     values, balanced = lean.program_values(Gc, rows.below[0], runner.rows, runner.cols,
                                       _NO_P if p is None else p, clarabel_backend.RUIZ_BALANCED)
@@ -268,8 +260,10 @@ def _optimal_forces_lean(grasp: Grasp, W: np.ndarray, objective: str, f_max, m: 
         t0 = time.perf_counter()
         sol = clarabel_backend.solution(runner.run(values, p, rows.q, rhs), 6, t0)
         if sol.status != "optimal" or sol.x is None:  # statuses and certificates as the general path gives them
-            problem = ForceProblem(grasp, 0, Gc, layout, b_c, objective, f_max, "exact", m, key=key,
-                                   structure=structure)
+            problem = ForceProblem(grasp, 0, Gc, layout, b_c, objective, f_max, "exact", m,
+                                   key=("forces", grasp.models, 3, objective, f_max is not None, "exact", m, 0),
+                                   structure=lambda: structure_program(layout, 6, objective, f_max is not None,
+                                                                       "exact", m))
             out.append(_finish(grasp, 0, G, pinv, N, layout, ws, scale, sol, "clarabel", f_max, "exact", m,
                                objective, problem=problem, frame=A))
             continue

@@ -46,7 +46,7 @@ from .backends.clarabel_backend import solve_clarabel
 from .closure_fast import positive_span_lp, separating_direction
 from .closure_result import CLOSURE_TOL
 from .cones import _unit_circle, primitive_wrenches
-from .contacts import ContactModel, Grasp
+from .contacts import Grasp, all_hard
 from .frames import conditioned, covector_back
 from .grasp_map import numerical_rank
 from .hull import (Facets, GrowingHull, exact_nearest, facets_hold, facets_qhull, hull_facets, hull_vertices,
@@ -376,8 +376,7 @@ def epsilon_l1(grasp: Grasp, m: int = DEFAULTS.cone_edges, pyramid: str = "inscr
     >>> round(float(epsilon_l1(g)), 6)
     0.5
     """
-    hard = all(model is ContactModel.HARD for model in grasp.models)
-    if grasp.single and grasp.dim == 3 and hard and screen != "none":
+    if grasp.single and grasp.dim == 3 and screen != "none" and all_hard(grasp.models):
         from . import single_grasp as lean
 
         # one compiled call for the wrenches, the frame and the rank screen (a single call's cost)
