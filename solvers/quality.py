@@ -728,10 +728,37 @@ def linf_seeds(Wg: np.ndarray, start: np.ndarray, frame: np.ndarray | None) -> n
     return np.vstack([f.normals[near], np.eye(D), -np.eye(D)])
 
 
+#: a compiled L-infinity answer within this of 0 leaves the verdict to the L1 path (closure
+#: decided as for epsilon_l1; so near the boundary the two could disagree by rounding)
+LINF_COMPILED_MIN = 1e-9
+
+
+def linf_compiled(Wg: np.ndarray, counts: list[int], frame: np.ndarray,
+                  rtol: float = 1e-10, max_iter: int = 500, per_round: int = 1) -> float | None:
+    """:func:`epsilon_linf_single` of one set Wg (D, M) on the compiled hull
+    (:mod:`solvers.linf_loop`), started from the support points of P along +-e_i (Wg's own
+    points added if those are flat); None where that loop cannot answer (a precision
+    failure of its hull, or an answer within LINF_COMPILED_MIN of 0, where the verdict is
+    left to the L1 path): the caller then takes the qhull loop."""
+    from . import linf_loop
+
+    D = Wg.shape[0]
+    status, eps, *_ = linf_loop.epsilon_linf(
+        np.ascontiguousarray(Wg), np.asarray(counts, np.int64), _signed_axes(D), np.ascontiguousarray(Wg.T),
+        np.ascontiguousarray(frame), rtol, max_iter, per_round)
+    if status != linf_loop.OK or abs(eps) <= LINF_COMPILED_MIN:
+        return None
+    return max(eps, 0.0)  # (below 0: a facet of P with the origin clearly outside it, not closed)
+
+
 def epsilon_linf(grasp: Grasp, m: int = DEFAULTS.cone_edges, pyramid: str = "inscribed", backend: str = "qhull"):
     """epsilon over the Minkowski sum of the contacts' conv({0} u W_i) (L-infinity GWS).
 
     Zero exactly when the grasp is not force closed (the same condition as for L1).
+    Each grasp the first screen leaves open goes to the compiled loop
+    (:func:`linf_compiled`); where it gives no answer (not closed, or a precision failure
+    of its hull) the L1 path decides closure and a closed grasp takes the qhull loop
+    (:func:`epsilon_linf_single`), seeded from the L1 hull.
     """
     from .cones import contact_wrench_counts
 
@@ -740,6 +767,11 @@ def epsilon_linf(grasp: Grasp, m: int = DEFAULTS.cone_edges, pyramid: str = "ins
     out = np.zeros(len(W))
     lazy = backend == "qhull"  # the L1 loop runs the LP only if its hulls leave closure open
     for g in screened(W, "vector" if lazy else "lp"):
+        if lazy:
+            eps = linf_compiled(W[g], counts, A[g])
+            if eps is not None:
+                out[g] = eps
+                continue
         eps, _, start = nearest_facet(W[g], backend, edges=m, frame=A[g], lp=lazy)
         if eps > 0:  # closed: the L-infinity loop starts from P's points along the L1 hull's nearest facets
             out[g] = epsilon_linf_single(W[g], counts, backend, start=start, frame=A[g],
