@@ -221,8 +221,8 @@ def warm_up() -> None:
     """Compile the single-grasp paths' kernels (:mod:`solvers.single_grasp`, and the
     L-infinity loop's, :mod:`solvers.linf_loop`), or load them from numba's cache, by
     running each once on a small grasp: a server calls it at start-up
-    so that its first single-grasp request does not pay the compile (about 7 s on a new
-    machine)."""
+    so that its first single-grasp request does not pay the compile (tens of seconds on a
+    new machine)."""
     from .quality import epsilon_l1, epsilon_linf
 
     g = make_grasp([[0.03, 0, 0], [-0.03, 0, 0], [0, 0.03, 0]], [[-1.0, 0, 0], [1.0, 0, 0], [0, -1.0, 0]],

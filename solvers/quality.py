@@ -734,10 +734,13 @@ LINF_COMPILED_MIN = 1e-9
 
 
 def linf_compiled(Wg: np.ndarray, counts: list[int], frame: np.ndarray,
-                  rtol: float = 1e-10, max_iter: int = 500, per_round: int = 1) -> float | None:
+                  rtol: float = 1e-10, max_iter: int = 5000, per_round: int = 1) -> float | None:
     """:func:`epsilon_linf_single` of one set Wg (D, M) on the compiled hull
     (:mod:`solvers.linf_loop`), started from the support points of P along +-e_i (Wg's own
-    points added if those are flat); None where that loop cannot answer (a precision
+    points added if those are flat), refining the nearest facet a round (its rounds cost
+    microseconds: 1 a round adds the fewest points, and symmetric grasps with many tied
+    facets need hundreds of rounds: 509 for 12 contacts on a cube's faces at m = 4, in
+    0.2 s, where the qhull loop takes 6 s); None where that loop cannot answer (a precision
     failure of its hull, or an answer within LINF_COMPILED_MIN of 0, where the verdict is
     left to the L1 path): the caller then takes the qhull loop."""
     from . import linf_loop

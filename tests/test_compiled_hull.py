@@ -168,3 +168,18 @@ def test_flat_seeds_take_the_backup_points_and_a_short_loop_answers_nothing():
         assert quality.linf_compiled(W[i], counts, A[i], max_iter=1) is None  # not converged: no answer
         return
     pytest.fail("no closed grasp in the sample")
+
+
+def test_symmetric_grasp_with_hundreds_of_rounds():
+    # 12 contacts, two on each face of a cube, m = 4: many tied facets, so the loop refines
+    # one facet a round for about 500 rounds (the compiled loop's rounds cost microseconds;
+    # the qhull loop's take 6 s here)
+    faces = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], float)
+    P = np.vstack([faces * 0.05 + np.roll(faces, 1, axis=1) * 0.02, faces * 0.05 - np.roll(faces, 1, axis=1) * 0.02])
+    g = solvers.make_grasp(P, -faces[np.r_[0:6, 0:6]], friction=0.5)
+    W, A = quality.framed_wrenches(g, 4)
+    counts = contact_wrench_counts(g.models, 4, 3)
+    compiled = quality.linf_compiled(W[0], counts, A[0])
+    eps, _, start = quality.nearest_facet(W[0], edges=4, frame=A[0])
+    assert compiled is not None
+    assert compiled == pytest.approx(quality.epsilon_linf_single(W[0], counts, start=start, frame=A[0]), rel=1e-10)
