@@ -37,6 +37,10 @@ VISIBLE_RTOL = 1e-12
 DEGENERATE_RTOL = 1e-12
 #: the initial simplex needs each point this far (relative) from the span of those before it
 FLAT_RTOL = 1e-9
+#: a plane from its neighbours' (``_pivot``) must pass through its own points to this, relative
+PLANE_RTOL = 1e-13
+#: ridge keys pack D - 2 point indices of 15 bits each into 63 bits
+MAX_POINTS, MAX_DIM = 1 << 15, 6
 
 OK, BROKEN, FLAT = 0, 1, 2
 
@@ -125,8 +129,10 @@ def _pivot(pts, idx, s, uv, ug, centre, u):  # pragma: no cover - compiled
     of the two facets on its ridge, the visible uv and the hidden ug: both are normal to
     the ridge, so u is the combination of them normal to d = p - r (r a ridge point),
     ``u ~ (ug . d) uv - (uv . d) ug``. There ug . d <= tol < uv . d, so the two terms
-    add (no cancellation, even when the facets are nearly coplanar). ok False when uv and
-    ug are nearly opposite (the combination then is not accurate)."""
+    add (no cancellation, even when the facets are nearly coplanar). The plane is then
+    held to its own points: ok False (the caller takes :func:`plane_into`) when u . p_i
+    spread by more than PLANE_RTOL of their scale, so that errors of the old planes do not
+    pass on to the new, or when uv and ug are nearly opposite."""
     D = pts.shape[1]
     r = 1 if s == 0 else 0
     a, c = 0.0, 0.0
@@ -143,9 +149,15 @@ def _pivot(pts, idx, s, uv, ug, centre, u):  # pragma: no cover - compiled
         return 0.0, False
     for k in range(D):
         u[k] /= norm
-    b = 0.0
+    b, low, high, scale = 0.0, np.inf, -np.inf, 0.0
     for i in range(D):
-        b += _dot(u, pts[idx[i]])
+        v = _dot(u, pts[idx[i]])
+        b += v
+        low, high = min(low, v), max(high, v)
+        for k in range(D):
+            scale = max(scale, abs(pts[idx[i], k]))
+    if not high - low <= PLANE_RTOL * scale:
+        return 0.0, False
     b /= D
     if _dot(u, centre) > b:
         for k in range(D):
@@ -295,6 +307,8 @@ def add(pts, p, hint, fv, nb, fn, fb, alive, nf, centre):  # pragma: no cover - 
     a walk from the first over neighbours. Returns the arrays (new ones when they had to
     grow), the facet count and the status."""
     D = pts.shape[1]
+    if p >= MAX_POINTS or D > MAX_DIM:
+        return fv, nb, fn, fb, alive, nf, BROKEN
     scale = 0.0
     for a in range(D):
         scale = max(scale, abs(pts[p, a]), abs(centre[a]))
