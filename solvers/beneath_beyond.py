@@ -17,7 +17,10 @@ other D - 2 points), which must pair up exactly.
 A step that cannot be taken cleanly (a ridge that does not pair, a new facet whose points
 are affinely dependent to rounding) marks the hull broken: the caller then takes qhull.
 And answers are read only after :func:`outside_by`, the test that every point is inside
-every facet, as for qhull's own unmerged runs.
+every facet, as for qhull's own unmerged runs. Where points lie within rounding of
+coplanar, the surface can fold over itself (more facets than qhull's, covering some
+directions twice); each of them still passes every point, so the nearest offset stays
+within that test's tolerance of the hull's (what the loops built on it need).
 
 The state is a tuple of arrays (numba has no plain classes): ``pts`` (P, D) with ``np_``
 in use, ``fv``/``nb`` (F, D) int64, ``fn`` (F, D), ``fb`` (F,), ``alive`` (F,) with
@@ -224,6 +227,8 @@ def start(pts, n, capacity):  # pragma: no cover - compiled
     fb = np.zeros(cap)
     alive = np.zeros(cap, np.bool_)
     centre = np.zeros(D)
+    if n > MAX_POINTS or D > MAX_DIM:
+        return fv, nb, fn, fb, alive, 0, centre, BROKEN
     chosen, ok = simplex(pts, n)
     if not ok:
         return fv, nb, fn, fb, alive, 0, centre, FLAT

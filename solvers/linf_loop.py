@@ -27,6 +27,11 @@ _jit = numba.njit(cache=True, nogil=True)
 
 #: :data:`solvers.hull.HOLDS_RTOL`, the test an answer's hull passes (not imported: hull imports scipy)
 HOLDS_RTOL = 1e-9
+#: the SHA-256 of beneath_beyond.py, whose kernels numba compiles into this module's. numba
+#: rebuilds a cached function when its own file changes, not when a callee's file does, so
+#: this line changes with that file (tests/test_compiled_hull.py checks it)
+HULL_SOURCE_SHA256 = "43ad178265eb8c6f78c22b5bc6cc50a9f5f738f5b7a5eef197aaa5c2f9709832"
+
 #: statuses: beneath_beyond's, and one of the loop's own
 OK, BROKEN, FLAT = bb.OK, bb.BROKEN, bb.FLAT
 NOT_CONVERGED = 3
@@ -159,16 +164,21 @@ def epsilon_linf(W, counts, seeds, backup, A, rtol, max_iter, per_round):  # pra
                 break
             h = support(W, counts, fn[f], point)
             best_upper = min(best_upper, h * scale[f])
-            if h > fb[f] + tol_own and _distinct(fresh, nfresh, point):
+            # beyond its facet, and new: a point found again is one the hull already holds
+            # (added, or left out as within its precision of a facet)
+            if h > fb[f] + tol_own and _distinct(fresh, nfresh, point) and _distinct(pts, n, point):
                 fresh[nfresh] = point
                 hints[nfresh] = f
                 hs[nfresh] = h
                 nfresh += 1
-        if best_upper - lower <= tol_own * scale[near[0]] or (nfresh == 0 and lower <= 0):
+        if best_upper - lower <= tol_own * scale[near[0]] or nfresh == 0:
             if bb.outside_by(pts, n, fn, fb, alive, nf) > HOLDS_RTOL:
                 return bb.BROKEN, 0.0, 0, n, 0
             # lower is epsilon, or below 0 when a facet with the origin outside it supports P:
-            # P then lies on one side of the origin (the grasp is not closed)
+            # P then lies on one side of the origin (the grasp is not closed). With nothing new
+            # to add and the bounds apart, the hull cannot be refined at its precision (rows of
+            # very different scales: torsion rows of a micro-scale object a million times the
+            # force rows), and lower, a lower bound, is the answer to that precision
             return bb.OK, lower, rounds, n, created
         for i in range(nfresh):
             pts[n] = fresh[i]

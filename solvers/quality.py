@@ -704,8 +704,17 @@ def epsilon_linf_single(W: np.ndarray, counts: list[int], backend: str = "qhull"
             continue
         checked = hull is None
         fresh = unique_rows(new_points[h > facets.offsets[near] + rtol * max(1.0, own)])
+        if len(fresh):  # a point found again is one the hull already holds (or left out as coplanar)
+            fresh = fresh[~(fresh[:, None, :] == points[None, :, :]).all(axis=2).any(axis=1)]
         if not len(fresh) and lower <= 0:
             return 0.0  # (checked) a facet with the origin outside it supports P: not closed
+        if not len(fresh):
+            # nothing new, the bounds apart: the hull cannot be refined at its precision (rows
+            # of very different scales), and lower, a lower bound, is the answer to it
+            if not (checked or facets_hold(facets, hull.points)):
+                checked = True
+                continue
+            return lower
         if hull is not None:
             hull.add(fresh)
         points = np.vstack([points, fresh])
@@ -728,7 +737,7 @@ def linf_seeds(Wg: np.ndarray, start: np.ndarray, frame: np.ndarray | None) -> n
     return np.vstack([f.normals[near], np.eye(D), -np.eye(D)])
 
 
-#: a compiled L-infinity answer within this of 0 leaves the verdict to the L1 path (closure
+#: a compiled L-infinity answer of at most this leaves the verdict to the L1 path (closure
 #: decided as for epsilon_l1; so near the boundary the two could disagree by rounding)
 LINF_COMPILED_MIN = 1e-9
 
@@ -741,7 +750,7 @@ def linf_compiled(Wg: np.ndarray, counts: list[int], frame: np.ndarray,
     microseconds: 1 a round adds the fewest points, and symmetric grasps with many tied
     facets need hundreds of rounds: 509 for 12 contacts on a cube's faces at m = 4, in
     0.2 s, where the qhull loop takes 6 s); None where that loop cannot answer (a precision
-    failure of its hull, or an answer within LINF_COMPILED_MIN of 0, where the verdict is
+    failure of its hull, or an answer of at most LINF_COMPILED_MIN, where the verdict is
     left to the L1 path): the caller then takes the qhull loop."""
     from . import linf_loop
 
@@ -749,9 +758,9 @@ def linf_compiled(Wg: np.ndarray, counts: list[int], frame: np.ndarray,
     status, eps, *_ = linf_loop.epsilon_linf(
         np.ascontiguousarray(Wg), np.asarray(counts, np.int64), _signed_axes(D), np.ascontiguousarray(Wg.T),
         np.ascontiguousarray(frame), rtol, max_iter, per_round)
-    if status != linf_loop.OK or abs(eps) <= LINF_COMPILED_MIN:
-        return None
-    return max(eps, 0.0)  # (below 0: a facet of P with the origin clearly outside it, not closed)
+    # P holds the origin (every contact may push nothing), so an answer below 0 is the
+    # stopping tolerance's: whether the grasp is closed is the L1 path's to say
+    return eps if status == linf_loop.OK and eps > LINF_COMPILED_MIN else None
 
 
 def epsilon_linf(grasp: Grasp, m: int = DEFAULTS.cone_edges, pyramid: str = "inscribed", backend: str = "qhull"):

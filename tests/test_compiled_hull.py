@@ -183,3 +183,36 @@ def test_symmetric_grasp_with_hundreds_of_rounds():
     eps, _, start = quality.nearest_facet(W[0], edges=4, frame=A[0])
     assert compiled is not None
     assert compiled == pytest.approx(quality.epsilon_linf_single(W[0], counts, start=start, frame=A[0]), rel=1e-10)
+
+
+def test_a_hull_at_its_precision_ends_the_loop():
+    # two soft contacts with mu = 100 on a micro-scale object: the torsion rows are a
+    # million times the force rows, so a support point beyond its facet by more than the
+    # loop's tolerance can lie within the hull's own precision of it. Both loops used to
+    # find that point again every round until they gave up (epsilon_linf raised); now a
+    # point found again ends the loop at the hull's nearest offset, a lower bound
+    P = [[-6.3268294323994099e-07, -6.7386242564826892e-07, 3.8160414650875703e-07],
+         [1.4300507292837233e-07, -9.1085626759918751e-07, 3.8715682725741507e-07]]
+    N = [[0.5793364545751353, 0.7932880039297568, -0.1872522769459809],
+         [0.2543409459225804, 0.8840298568183136, -0.3921758476512785]]
+    g = solvers.make_grasp(P, N, friction=100.0, torsional_friction=0.5, model="soft",
+                           center=[0.01097133862797833, 0.00546334556527296, 0.00569088717892741], torque_scale=0.001)
+    W, A = quality.framed_wrenches(g, 3)
+    counts = contact_wrench_counts(g.models, 3, 3)
+    compiled = quality.linf_compiled(W[0], counts, A[0])
+    eps_l1, _, start = quality.nearest_facet(W[0], edges=3, frame=A[0])
+    qhull_loop = quality.epsilon_linf_single(W[0], counts, start=start, frame=A[0])
+    assert compiled is not None and compiled >= eps_l1 > 0
+    assert compiled == pytest.approx(qhull_loop, rel=1e-6)
+    assert float(solvers.epsilon_linf(g, 3)) == compiled
+
+
+def test_the_loops_cache_follows_the_hulls_source():
+    # numba compiles beneath_beyond's kernels into linf_loop's cached machine code and
+    # rebuilds it only when linf_loop.py changes: its hash of beneath_beyond.py must be current
+    import hashlib
+    from pathlib import Path
+
+    source = Path(bb.__file__).read_bytes()
+    assert linf_loop.HULL_SOURCE_SHA256 == hashlib.sha256(source).hexdigest(), (
+        "beneath_beyond.py changed: set linf_loop.HULL_SOURCE_SHA256 to " + hashlib.sha256(source).hexdigest())
