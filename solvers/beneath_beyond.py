@@ -115,15 +115,28 @@ def plane_into(pts, idx, centre, u, V, vv):  # pragma: no cover - compiled
             t *= 2.0 / vv[j]
             for a in range(j, D):
                 u[a] -= t * V[a, j]
-    b = 0.0
+    return _offset(pts, idx, centre, u)[0], True
+
+
+@_jit
+def _offset(pts, idx, centre, u):  # pragma: no cover - compiled
+    """The offset b of the plane with normal u through pts[idx] (the mean of u . p_i), u
+    turned (in place) to have ``centre`` on its inner side; and the spread of u . p_i and
+    the points' scale (largest coordinate), how well u fits them."""
+    D = pts.shape[1]
+    b, low, high, scale = 0.0, np.inf, -np.inf, 0.0
     for i in range(D):
-        b += _dot(u, pts[idx[i]])
+        v = _dot(u, pts[idx[i]])
+        b += v
+        low, high = min(low, v), max(high, v)
+        for k in range(D):
+            scale = max(scale, abs(pts[idx[i], k]))
     b /= D
     if _dot(u, centre) > b:
-        for a in range(D):
-            u[a] = -u[a]
+        for k in range(D):
+            u[k] = -u[k]
         b = -b
-    return b, True
+    return b, high - low, scale
 
 
 @_jit
@@ -152,20 +165,9 @@ def _pivot(pts, idx, s, uv, ug, centre, u):  # pragma: no cover - compiled
         return 0.0, False
     for k in range(D):
         u[k] /= norm
-    b, low, high, scale = 0.0, np.inf, -np.inf, 0.0
-    for i in range(D):
-        v = _dot(u, pts[idx[i]])
-        b += v
-        low, high = min(low, v), max(high, v)
-        for k in range(D):
-            scale = max(scale, abs(pts[idx[i], k]))
-    if not high - low <= PLANE_RTOL * scale:
+    b, spread, scale = _offset(pts, idx, centre, u)
+    if not spread <= PLANE_RTOL * scale:
         return 0.0, False
-    b /= D
-    if _dot(u, centre) > b:
-        for k in range(D):
-            u[k] = -u[k]
-        b = -b
     return b, True
 
 

@@ -30,7 +30,7 @@ HOLDS_RTOL = 1e-9
 #: the SHA-256 of beneath_beyond.py, whose kernels numba compiles into this module's. numba
 #: rebuilds a cached function when its own file changes, not when a callee's file does, so
 #: this line changes with that file (tests/test_compiled_hull.py checks it)
-HULL_SOURCE_SHA256 = "43ad178265eb8c6f78c22b5bc6cc50a9f5f738f5b7a5eef197aaa5c2f9709832"
+HULL_SOURCE_SHA256 = "4b5351afb455285d95fb7f23b09b268ad1d409f1d78b6317ad002efc0a75c974"
 
 #: statuses: beneath_beyond's, and one of the loop's own
 OK, BROKEN, FLAT = bb.OK, bb.BROKEN, bb.FLAT
@@ -125,7 +125,6 @@ def epsilon_linf(W, counts, seeds, backup, A, rtol, max_iter, per_round):  # pra
     live = nf
     fresh = np.empty((per_round, D))
     hints = np.empty(per_round, np.int64)
-    hs = np.empty(per_round)
     created = 0
     for rounds in range(max_iter):
         if nf > 2 * live + 64:  # mostly dead: compact, and the scales again
@@ -169,7 +168,6 @@ def epsilon_linf(W, counts, seeds, backup, A, rtol, max_iter, per_round):  # pra
             if h > fb[f] + tol_own and _distinct(fresh, nfresh, point) and _distinct(pts, n, point):
                 fresh[nfresh] = point
                 hints[nfresh] = f
-                hs[nfresh] = h
                 nfresh += 1
         if best_upper - lower <= tol_own * scale[near[0]] or nfresh == 0:
             if bb.outside_by(pts, n, fn, fb, alive, nf) > HOLDS_RTOL:

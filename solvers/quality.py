@@ -706,9 +706,9 @@ def epsilon_linf_single(W: np.ndarray, counts: list[int], backend: str = "qhull"
         fresh = unique_rows(new_points[h > facets.offsets[near] + rtol * max(1.0, own)])
         if len(fresh):  # a point found again is one the hull already holds (or left out as coplanar)
             fresh = fresh[~(fresh[:, None, :] == points[None, :, :]).all(axis=2).any(axis=1)]
-        if not len(fresh) and lower <= 0:
-            return 0.0  # (checked) a facet with the origin outside it supports P: not closed
         if not len(fresh):
+            if lower <= 0:
+                return 0.0  # (checked) a facet with the origin outside it supports P: not closed
             # nothing new, the bounds apart: the hull cannot be refined at its precision (rows
             # of very different scales), and lower, a lower bound, is the answer to it
             if not (checked or facets_hold(facets, hull.points)):
